@@ -2,7 +2,9 @@
 
 The string's modes decay at beta k pi (eq. StringPDEDamp); a round trip of the delay model
 applies the two lines' FIR loss filters.  Prints, per harmonic k, the ratio of the delay
-model's decay rate to the modal one (1 = exact).  Usage: python benchmarks/loss_filter.py
+model's decay rate to the modal one (1 = exact), at 48 kHz and at 4x that rate (the kernel
+is defined in time, so the rates must not depend on the step).
+Usage: PYTHONPATH=. python benchmarks/loss_filter.py
 """
 import math
 
@@ -16,9 +18,10 @@ def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
     dt = 2 * f0 / fs
     xf = np.zeros(K.XF_LEN)
     xi_ = np.zeros(K.XI_LEN, dtype=np.int64)
-    taps = np.zeros((5, 2 * 64 + 1))
+    mmax = int(math.ceil(K.T_CORE / dt)) + 3
+    taps = np.zeros((5, 2 * mmax + 1))
     ctrl = np.array([[0.1], [0.8], [xi], [dt], [beta], [0.5], [0.05]])
-    K.exact_coefs(ctrl, 0, K.LAW_HYPERBOLIC, xf, xi_, taps, 64, 4095)
+    K.exact_coefs(ctrl, 0, K.LAW_HYPERBOLIC, xf, xi_, taps, mmax, (1 << 20) - 1)
     out = []
     for k in ks:
         th = k * math.pi * om * dt
@@ -34,6 +37,7 @@ def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
 
 
 if __name__ == "__main__":
-    for beta in (0.0005, 0.01, 0.1):
-        ks, r = ratios(beta)
-        print(f"beta={beta:<7g}" + "  ".join(f"k{k}:{x:.2f}" for k, x in zip(ks, r)))
+    for fs in (48000.0, 192000.0):
+        for beta in (0.0005, 0.01, 0.1):
+            ks, r = ratios(beta, fs=fs)
+            print(f"fs={fs:<8g} beta={beta:<7g}" + "  ".join(f"k{k}:{x:.2f}" for k, x in zip(ks, r)))

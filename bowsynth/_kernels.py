@@ -42,7 +42,9 @@ XF_IB, XF_IN, XF_LAM, XF_T, XF_D, XF_DB, XF_DN, XF_DO, XF_HSTAR, XF_GMIN, XF_PRE
 L_XB, L_XN, L_YB, L_YN, L_YO, L_SN = 0, 1, 2, 3, 4, 5
 # rows of the taps array: bridge, nut, bridge output taps; nut box radii and heights
 T_BOXR, T_BOXH = 3, 4
-N_BOXES = 8
+BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
+MAX_BOXES = 16
+T_CORE = 0.25      # time: longest core of the loss kernel (taps), the rest is boxes
 
 GAUSS3_X = (0.1127016653792583, 0.5, 0.8872983346207417)
 GAUSS3_W = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778)
@@ -412,31 +414,37 @@ def poisson_mass(a, t0, t1):
 
 
 @njit(cache=True)
-def loop_loss(aB, aN, db, dn, theta1, taps, xi_):
+def loop_loss(aB, aN, db, dn, theta1, dt, mmax, taps, xi_):
     """Loss filters of the bridge and nut lines for the whole round trip.
 
     Only the product H_bridge H_nut sets the free string's modes, and Poisson
     kernels compose (P_a * P_b = P_{a+b}), so the whole round trip's kernel
     P_{aB+aN} goes into the nut line and the bridge line is lossless: core
-    taps (|j| <= mc ~ 3 a) and a staircase of N_BOXES boxes with real radii,
-    geometric from the core to the nut delay, whose levels are the kernel's
-    mean over each ring (the 1/t^2 tail that the modal damping's |w| law
-    needs at the low harmonics).  The shape is fixed in time, so the kernel
-    is the same at any sample rate; the gain at the fundamental is made
-    exact.  Returns False when the nut line is too short for boxes (the
-    caller keeps truncated kernels).
+    taps (band-limited Poisson samples for |t| < t_c = min(4 a, T_CORE)) and
+    a staircase of boxes with real radii, geometric (ratio ~BOX_RATIO) from t_c to the
+    nut delay, whose levels are the kernel's mean over each ring (the 1/t^2
+    tail that the modal damping's |w| law needs at the low harmonics).  t_c
+    and the radii are fixed in time, not in samples, so the step only
+    changes how finely the same kernel is sampled: results converge under
+    step refinement.  The gain at the fundamental is made exact.  Returns
+    False when the nut line is too short for boxes (the caller keeps
+    truncated kernels).  ``aB``, ``aN``, ``db``, ``dn`` are in samples, ``dt``
+    is the step (time units per sample).
     """
     a = aB + aN
     reach = math.floor(dn) - 6.0
-    mc = min(max(int(math.ceil(3.0 * a)), 2), 24)
-    if reach < mc + 2.0:
+    r0 = max(min(4.0 * a, T_CORE / dt), 2.5)          # core edge, samples
+    mc = min(int(math.floor(r0 - 0.5)), mmax)
+    r0 = max(r0, mc + 0.5)
+    if reach < r0 + 2.0:
         return False
     taps[0, 0] = 1.0
     xi_[XI_MB] = 0
     nbox = 0
-    prev = mc + 0.5
-    for b in range(1, N_BOXES + 1):
-        rad = (mc + 0.5) * (reach / (mc + 0.5)) ** (b / N_BOXES)
+    prev = r0
+    nb = min(MAX_BOXES, max(1, int(math.ceil(math.log(reach / r0) / math.log(BOX_RATIO)))))
+    for b in range(1, nb + 1):
+        rad = r0 * (reach / r0) ** (b / nb)
         taps[T_BOXR, nbox] = rad - 0.5          # a box of real half-width rr covers |t| < rr + 1/2
         taps[T_BOXH, nbox] = poisson_mass(a, prev, rad) / (rad - prev)
         nbox += 1
@@ -526,7 +534,7 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask):
         a = beta * (delay * om * dt) / (om * om) / dt
         m = 0
         if a > 0.0:
-            m = min(mmax, int(math.ceil(6.0 * a)))
+            m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)))
         m = min(m, int(math.floor(delay)) - 4)
         if m < 0:
             ok = False
@@ -536,7 +544,7 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask):
     xi_[XI_NBOX] = 0
     xi_[XI_REACH] = xi_[XI_MN]
     if beta > 0.0 and ok:
-        loop_loss(beta * db / om, beta * dn / om, db, dn, theta1, taps, xi_)
+        loop_loss(beta * db / om, beta * dn / om, db, dn, theta1, dt, mmax, taps, xi_)
     recon = RECON_PPM
     if beta == 0.0 and abs(db - round(db)) < 1e-9 and abs(dn - round(dn)) < 1e-9 \
             and abs(do - round(do)) < 1e-9:

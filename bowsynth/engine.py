@@ -113,9 +113,11 @@ class Voice:
                                      "(use model 'rom' for the Kirchhoff-Carrier string)")
             om = math.sqrt(1.0 - p.beta ** 2)
             longest = max_delay if max_delay is not None else 2.0 / (om * self.dt)
-            size = 1 << max(6, int(math.ceil(math.log2(longest + 2 * K_MMAX + 16))))
+            # loss-kernel cores span T_CORE in time; the smallest step has the longest delay
+            self.mmax = max(64, int(math.ceil(K.T_CORE * om * longest / 2.0)) + 3)
+            size = 1 << max(6, int(math.ceil(math.log2(longest + 2 * self.mmax + 16))))
             self.buf = np.zeros((6, size))
-            self.taps = np.zeros((5, 2 * K_MMAX + 1))
+            self.taps = np.zeros((5, 2 * self.mmax + 1))
             self.xf = np.zeros(K.XF_LEN)
             self.xi = np.zeros(K.XI_LEN, dtype=np.int64)
             self.xi[K.XI_BRANCH] = K.BRANCH_FREE
@@ -187,7 +189,7 @@ class Voice:
         ev_la = np.zeros(cap)
         if self.model == "exact":
             ne = K.exact_process(ctrl, n, self.law, self.buf, self.taps, self.xf, self.xi,
-                                 self.cells, self.cidx, out, ev_t, ev_k, ev_lb, ev_la, K_MMAX,
+                                 self.cells, self.cidx, out, ev_t, ev_k, ev_lb, ev_la, self.mmax,
                                  self.bridge_output)
         else:
             ne = K.rom_process(ctrl, n, self.law, self.params.Gamma, self.params.eps, self.substeps,
@@ -215,7 +217,6 @@ class Voice:
         raise InstabilityError(f"the state became non-finite in the {where} ({names})")
 
 
-K_MMAX = 64
 
 
 def _control_block(voice: Voice, controls: Mapping[str, Any] | None, t: np.ndarray) -> np.ndarray:

@@ -104,6 +104,25 @@ def test_exact_pitch_independent_of_sample_rate():
     assert np.ptp(cents(periods, periods[0])) < 0.1, cents(periods, periods[0])
 
 
+def test_exact_damped_event_times_converge_under_step_refinement():
+    # with damping the delay model's loss kernel is defined in time (core and boxes),
+    # so refining the step resolves the same model; the reference is a 256x finer step.
+    # From rest, the first 14 events (7 stick-slip cycles, the transient included).
+    p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, friction=HYP)
+    dt = 2 * 220 / 48000
+    runs = {f: simulate("exact", p, 8.0, dt=dt / f, outputs=["contact_velocity"],
+                        block_size=8192).events[:14] for f in (1, 4, 16, 64, 256)}
+    ref = runs[256]
+    assert len(ref) == 14
+    err = {}
+    for f in (1, 4, 16, 64):
+        n = 6 if f < 16 else 14                   # 1x, 4x: a grazing slip later differs
+        assert list(runs[f]["kind"][:n]) == list(ref["kind"][:n])
+        err[f] = np.max(np.abs(runs[f]["time"][:n] - ref["time"][:n])) / dt
+    # measured (audio steps): 1x 0.33, 4x 0.022, 16x 0.030, 64x 0.0002
+    assert err[1] < 0.5 and err[4] < 0.05 and err[16] < 0.05 and err[64] < 0.002, err
+
+
 @pytest.mark.parametrize("model", ["exact", "rom"])
 def test_coulomb_with_damping_ends_in_steady_sliding(model):
     # DESIGN.md section 3: with static = kinetic friction the bow cannot inject energy
