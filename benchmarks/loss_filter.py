@@ -19,7 +19,7 @@ def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
     xf = np.zeros(K.XF_LEN)
     xi_ = np.zeros(K.XI_LEN, dtype=np.int64)
     mmax = int(math.ceil(K.T_CORE / dt)) + 3
-    taps = np.zeros((5, 2 * mmax + 1))
+    taps = np.zeros((K.T_ROWS, 2 * mmax + 1))
     ctrl = np.array([[0.1], [0.8], [xi], [dt], [beta], [0.5], [0.05]])
     K.exact_coefs(ctrl, 0, K.LAW_HYPERBOLIC, xf, xi_, taps, mmax, (1 << 20) - 1)
     out = []
@@ -27,11 +27,7 @@ def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
         th = k * math.pi * om * dt
         H = 1.0
         for q in (0, 1):
-            m = xi_[K.XI_MB + q]
-            j = np.arange(-m, m + 1)
-            H *= np.sum(taps[q, :2 * m + 1] * np.cos(th * j)) + (
-                sum(taps[K.T_BOXH, b] * K.box_gain(taps[K.T_BOXR, b], th)
-                    for b in range(xi_[K.XI_NBOX])) if q == 1 else 0.0)
+            H *= K.line_gain(taps, q, xi_[K.XI_MB + q], xi_[K.XI_NBOXB + q], th)
         out.append((-math.log(abs(H))) / (2 * beta * k * math.pi / om))
     return ks, out
 

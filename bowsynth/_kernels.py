@@ -34,14 +34,18 @@ EV_STICK, EV_SLIP, EV_JUMP = 0, 1, 2
 RECON_CONSTANT, RECON_PPM = 0, 1
 
 # exact model: integer state slots
-XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOX, XI_REACH, XI_LEN = range(12)
+(XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOXB, XI_NBOXN,
+ XI_REACHB, XI_REACHN, XI_LEN) = range(14)
 # exact model: float state slots
-XF_IB, XF_IN, XF_LAM, XF_T, XF_D, XF_DB, XF_DN, XF_DO, XF_HSTAR, XF_GMIN, XF_PREV, XF_LEN = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 10 + N_CTRL)
-# rows of the exact model's line buffer
-L_XB, L_XN, L_YB, L_YN, L_YO, L_SN = 0, 1, 2, 3, 4, 5
-# rows of the taps array: bridge, nut, bridge output taps; nut box radii and heights
-T_BOXR, T_BOXH = 3, 4
+# (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
+(XF_LAM, XF_T, XF_D, XF_DB, XF_DN, XF_DO, XF_HSTAR, XF_GMIN, XF_LBETA, XF_LXI, XF_LDT,
+ XF_PREV) = range(12)
+XF_LEN = XF_PREV + N_CTRL
+# rows of the exact model's line buffer: outgoing cells, filtered cells, running sums
+L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_ROWS = 0, 1, 2, 3, 4, 5, 6, 7
+# rows of the taps array: bridge, nut, bridge output core taps; box radii and heights of
+# line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q
+T_BOXR, T_BOXH, T_ROWS = 3, 4, 7
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
 MAX_BOXES = 16
 T_CORE = 0.25      # time: longest core of the loss kernel (taps), the rest is boxes
@@ -365,27 +369,31 @@ def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
 
 
 @njit(cache=True)
-def filtered_nut_upto(buf, taps, m, nbox, k_hi, kdone, mask):
-    """Nut-line cells y[k] = sum_j h_j x[k - j] + sum_b height_b sum_{|i| <= r_b} x[k - i].
+def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
+    """Cells of line q: y[k] = sum_j h_j x[k - j] + sum_b height_b sum_{|i| <= r_b} x[k - i].
 
-    The boxes (running sums of the cumulative row L_SN, O(1) each) carry the
-    Poisson kernel's long 1/t^2 tail, which the |w| law of the modal damping
-    needs at the low harmonics.
+    The boxes (running sums of the cumulative row L_SB + q, O(1) each) carry
+    the Poisson kernel's long 1/t^2 tail, which the |w| law of the modal
+    damping needs at the low harmonics.
     """
+    xrow = L_XB + q
+    srow = L_SB + q
+    rrow = T_BOXR + 2 * q
+    hrow = T_BOXH + 2 * q
     for k in range(kdone + 1, k_hi + 1):
         acc = 0.0
         for j in range(-m, m + 1):
-            acc += taps[1, j + m] * buf[L_XN, (k - j) & mask]
+            acc += taps[q, j + m] * buf[xrow, (k - j) & mask]
         for b in range(nbox):
-            rr = taps[T_BOXR, b]
+            rr = taps[rrow, b]
             r = int(rr)
             fr = rr - r
             lo = k - r
-            s_hi = buf[L_SN, (k + r + 1) & mask]
-            s_lo = buf[L_SN, lo & mask] if lo >= 0 else 0.0
-            edge = buf[L_XN, (k + r + 1) & mask] + buf[L_XN, (k - r - 1) & mask]
-            acc += taps[T_BOXH, b] * (s_hi - s_lo + fr * edge)
-        buf[L_YN, k & mask] = acc
+            s_hi = buf[srow, (k + r + 1) & mask]
+            s_lo = buf[srow, lo & mask] if lo >= 0 else 0.0
+            edge = buf[xrow, (k + r + 1) & mask] + buf[xrow, (k - r - 1) & mask]
+            acc += taps[hrow, b] * (s_hi - s_lo + fr * edge)
+        buf[L_YB + q, k & mask] = acc
     return max(kdone, k_hi)
 
 
@@ -414,90 +422,179 @@ def poisson_mass(a, t0, t1):
 
 
 @njit(cache=True)
-def loop_loss(aB, aN, db, dn, theta1, dt, mmax, taps, xi_):
-    """Loss filters of the bridge and nut lines for the whole round trip.
+def line_gain(taps, q, m, nbox, theta):
+    """Frequency response of line q's loss filter (core taps and boxes) at theta (rad/sample)."""
+    h = 0.0
+    for j in range(-m, m + 1):
+        h += taps[q, j + m] * math.cos(theta * j)
+    for b in range(nbox):
+        h += taps[T_BOXH + 2 * q, b] * box_gain(taps[T_BOXR + 2 * q, b], theta)
+    return h
 
-    Only the product H_bridge H_nut sets the free string's modes, and Poisson
-    kernels compose (P_a * P_b = P_{a+b}), so the whole round trip's kernel
-    P_{aB+aN} goes into the nut line and the bridge line is lossless: core
-    taps (band-limited Poisson samples for |t| < t_c = min(4 a, T_CORE)) and
-    a staircase of boxes with real radii, geometric (ratio ~BOX_RATIO) from t_c to the
-    nut delay, whose levels are the kernel's mean over each ring (the 1/t^2
-    tail that the modal damping's |w| law needs at the low harmonics).  t_c
-    and the radii are fixed in time, not in samples, so the step only
-    changes how finely the same kernel is sampled: results converge under
-    step refinement.  The gain at the fundamental is made exact.  Returns
-    False when the nut line is too short for boxes (the caller keeps
-    truncated kernels).  ``aB``, ``aN``, ``db``, ``dn`` are in samples, ``dt``
-    is the step (time units per sample).
+
+@njit(cache=True)
+def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
+    """Loss filter of line q (0 bridge, 1 nut): the Poisson kernel of its own path.
+
+    The string's modal damping makes a travelling component of frequency w
+    lose exp(-a |w|) on a path (convolution with the Poisson kernel P_a, ``a``
+    in samples; see poisson_taps), so each line filters its outgoing wave with
+    its own path's kernel and a corner reaching the bow from either side is
+    rounded by the path it travelled.  The kernel is core taps (band-limited
+    Poisson samples for |t| < t_c = min(4 a, T_CORE)) plus a staircase of
+    boxes with real radii, geometric (ratio ~BOX_RATIO) from t_c to the
+    line's delay, whose levels are the kernel's mean over each ring (the
+    1/t^2 tail that the modal damping's |w| law needs at the low harmonics).
+    t_c and the radii are fixed in time, not in samples, so a finer step only
+    samples the same kernel more finely: results converge under step
+    refinement.  Two conditions are then made exact: the gain at DC is 1 (the
+    Poisson kernel loses nothing at w = 0, and each line needs exactly that:
+    the static shape under a constant bow force is a pair of DC waves on each
+    side of the bow, and any DC loss in one line moves their equilibrium,
+    while a gain above 1 makes it drift), and the gain at the fundamental
+    theta1 is ``target1``.  Truncating the tail at the delay leaves both a
+    hair off; the kernel is rescaled and its widest box adjusted (a 2x2
+    solve).  Without room for boxes the core alone is scaled to DC gain 1.
+    Returns the gain at theta1, or -1.0 when the delay is too short.
     """
-    a = aB + aN
-    reach = math.floor(dn) - 6.0
+    reach = min(0.85 * delay, math.floor(delay) - 6.0)   # fixed in time where the delay allows
     r0 = max(min(4.0 * a, T_CORE / dt), 2.5)          # core edge, samples
-    mc = min(int(math.floor(r0 - 0.5)), mmax)
+    mc = min(int(math.floor(r0 - 0.5)), mmax, int(math.floor(delay)) - 4)
+    if mc < 0:
+        return -1.0
     r0 = max(r0, mc + 0.5)
-    if reach < r0 + 2.0:
-        return False
-    taps[0, 0] = 1.0
-    xi_[XI_MB] = 0
+    rrow = T_BOXR + 2 * q
+    hrow = T_BOXH + 2 * q
     nbox = 0
-    prev = r0
-    nb = min(MAX_BOXES, max(1, int(math.ceil(math.log(reach / r0) / math.log(BOX_RATIO)))))
-    for b in range(1, nb + 1):
-        rad = r0 * (reach / r0) ** (b / nb)
-        taps[T_BOXR, nbox] = rad - 0.5          # a box of real half-width rr covers |t| < rr + 1/2
-        taps[T_BOXH, nbox] = poisson_mass(a, prev, rad) / (rad - prev)
-        nbox += 1
-        prev = rad
-    first = taps[T_BOXH, 0]
+    if reach >= r0 + 2.0:
+        nbox = min(MAX_BOXES, max(1, int(math.ceil(math.log(reach / r0) / math.log(BOX_RATIO)))))
+        prev = r0
+        for b in range(1, nbox + 1):
+            rad = r0 * (reach / r0) ** (b / nbox)
+            taps[rrow, b - 1] = rad - 0.5        # a box of real half-width rr covers |t| < rr + 1/2
+            taps[hrow, b - 1] = poisson_mass(a, prev, rad) / (rad - prev)
+            prev = rad
+    first = taps[hrow, 0] if nbox > 0 else 0.0
     for b in range(nbox):
-        nxt = taps[T_BOXH, b + 1] if b + 1 < nbox else 0.0
-        taps[T_BOXH, b] = taps[T_BOXH, b] - nxt          # level differences: box heights
+        nxt = taps[hrow, b + 1] if b + 1 < nbox else 0.0
+        taps[hrow, b] = taps[hrow, b] - nxt          # level differences: box heights
     for j in range(-mc, mc + 1):
-        taps[1, j + mc] = poisson_bl(a, j) - first
-    hn = 0.0
-    for j in range(-mc, mc + 1):
-        hn += taps[1, j + mc] * math.cos(theta1 * j)
-    for b in range(nbox):
-        hn += taps[T_BOXH, b] * box_gain(taps[T_BOXR, b], theta1)
-    scale = math.exp(-a * theta1) / hn
-    for j in range(2 * mc + 1):
-        taps[1, j] *= scale
-    for b in range(nbox):
-        taps[T_BOXH, b] *= scale
-    # DC: the Poisson kernel loses nothing at w = 0, and the delay loop needs exactly that:
-    # the static shape under a constant bow force is a pair of DC waves on each side of
-    # the bow, and any DC loss in one line moves their equilibrium (the bridge force would
-    # settle at mu lambda instead of mu lambda (1 - xi)); a DC gain above 1 makes it drift.
-    # Truncating the tail at the nut delay leaves the gain a hair off 1: the widest box,
-    # which acts mostly below the fundamental, puts it back to 1 exactly.
-    for _ in range(3):
-        h0 = 0.0
+        taps[q, j + mc] = poisson_bl(a, j) - first
+    h0 = line_gain(taps, q, mc, nbox, 0.0)
+    if nbox == 0:
         for j in range(2 * mc + 1):
-            h0 += taps[1, j]
-        h1 = 0.0
-        for j in range(-mc, mc + 1):
-            h1 += taps[1, j + mc] * math.cos(theta1 * j)
-        for b in range(nbox):
-            h0 += taps[T_BOXH, b] * box_gain(taps[T_BOXR, b], 0.0)
-            h1 += taps[T_BOXH, b] * box_gain(taps[T_BOXR, b], theta1)
-        w = nbox - 1
-        target = math.exp(-a * theta1)
-        taps[T_BOXH, w] += (1.0 - h0) / box_gain(taps[T_BOXR, w], 0.0)
-        h1 = 0.0
-        for j in range(-mc, mc + 1):
-            h1 += taps[1, j + mc] * math.cos(theta1 * j)
-        for b in range(nbox):
-            h1 += taps[T_BOXH, b] * box_gain(taps[T_BOXR, b], theta1)
-        sc = target / h1
+            taps[q, j] /= h0
+    else:
+        # alpha * kernel + delta * widest box: DC gain 1, gain target1 at theta1
+        h1 = line_gain(taps, q, mc, nbox, theta1)
+        g0 = box_gain(taps[rrow, nbox - 1], 0.0)
+        g1 = box_gain(taps[rrow, nbox - 1], theta1)
+        det = h0 * g1 - h1 * g0
+        alpha = (g1 - target1 * g0) / det
+        delta = (h0 * target1 - h1) / det
         for j in range(2 * mc + 1):
-            taps[1, j] *= sc
+            taps[q, j] *= alpha
         for b in range(nbox):
-            taps[T_BOXH, b] *= sc
-    xi_[XI_MN] = mc
-    xi_[XI_NBOX] = nbox
-    xi_[XI_REACH] = int(math.ceil(taps[T_BOXR, nbox - 1])) + 1 if nbox > 0 else mc
-    return True
+            taps[hrow, b] *= alpha
+        taps[hrow, nbox - 1] += delta
+    xi_[XI_MB + q] = mc
+    xi_[XI_NBOXB + q] = nbox
+    xi_[XI_REACHB + q] = int(math.ceil(taps[rrow, nbox - 1])) + 1 if nbox > 0 else mc
+    return line_gain(taps, q, mc, nbox, theta1)
+
+
+N_FIT = 32          # harmonics 0 .. N_FIT - 1 fitted by the nut line's boxes
+LOSS_REFIT = 1e-3   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
+
+
+@njit(cache=True)
+def fit_round_trip(a, theta1, taps, xi_):
+    """Refit the nut line's core scale and box heights so that the round trip
+    (bridge line x nut line) has the Poisson gain exp(-a k theta1) at the
+    harmonics k = 0 .. N_FIT - 1.
+
+    The bridge line is short: its own kernel, truncated at its delay with DC
+    gain 1, cannot follow the |w| law below its first resonance (its decay
+    rates at harmonics 2-10 come out 1.4-2x too high).  The nut line's boxes
+    reach far enough to put that right.  Weighted least squares on the
+    corrections (DC and the fundamental weighted 100x, so they stay exact to
+    ~1e-6, then DC exactly) with a small Tikhonov term toward the Poisson
+    staircase.  Harmonics beyond N_FIT keep the Poisson core's own gains.
+    """
+    mb = xi_[XI_MB]
+    nbb = xi_[XI_NBOXB]
+    mn = xi_[XI_MN]
+    nb = xi_[XI_NBOXN]
+    if nb == 0:
+        return
+    nu = nb + 1
+    kf = N_FIT
+    if kf * theta1 > 0.9 * math.pi:
+        kf = max(2, int(0.9 * math.pi / theta1))
+    A = np.zeros((kf, nu))
+    r = np.zeros(kf)
+    wt = np.ones(kf)
+    wt[0] = 100.0
+    if kf > 1:
+        wt[1] = 100.0
+    for k in range(kf):
+        th = k * theta1
+        gb = line_gain(taps, 0, mb, nbb, th)
+        core = 0.0
+        for j in range(-mn, mn + 1):
+            core += taps[1, j + mn] * math.cos(th * j)
+        A[k, 0] = core
+        hn = core
+        for b in range(nb):
+            g = box_gain(taps[T_BOXR + 2, b], th) / box_gain(taps[T_BOXR + 2, b], 0.0)
+            A[k, b + 1] = g
+            hn += taps[T_BOXH + 2, b] * box_gain(taps[T_BOXR + 2, b], 0.0) * g
+        r[k] = math.exp(-a * th) / gb - hn
+    M = np.zeros((nu, nu))
+    rhs = np.zeros(nu)
+    for i in range(nu):
+        for j in range(nu):
+            acc = 0.0
+            for k in range(kf):
+                acc += wt[k] * wt[k] * A[k, i] * A[k, j]
+            M[i, j] = acc
+        M[i, i] += 1e-6
+        acc = 0.0
+        for k in range(kf):
+            acc += wt[k] * wt[k] * A[k, i] * r[k]
+        rhs[i] = acc
+    # Gaussian elimination with partial pivoting (nu <= MAX_BOXES + 1)
+    for c in range(nu):
+        p = c
+        for i in range(c + 1, nu):
+            if abs(M[i, c]) > abs(M[p, c]):
+                p = i
+        if p != c:
+            for j in range(nu):
+                tmp = M[c, j]
+                M[c, j] = M[p, j]
+                M[p, j] = tmp
+            tmp = rhs[c]
+            rhs[c] = rhs[p]
+            rhs[p] = tmp
+        for i in range(c + 1, nu):
+            f = M[i, c] / M[c, c]
+            for j in range(c, nu):
+                M[i, j] -= f * M[c, j]
+            rhs[i] -= f * rhs[c]
+    x = np.zeros(nu)
+    for i in range(nu - 1, -1, -1):
+        acc = rhs[i]
+        for j in range(i + 1, nu):
+            acc -= M[i, j] * x[j]
+        x[i] = acc / M[i, i]
+    for j in range(2 * mn + 1):
+        taps[1, j] *= 1.0 + x[0]
+    for b in range(nb):
+        taps[T_BOXH + 2, b] += x[b + 1] / box_gain(taps[T_BOXR + 2, b], 0.0)
+    # the DC gain exactly 1 (see line_loss): the widest box takes the last ~1e-6
+    h0 = line_gain(taps, 1, mn, nb, 0.0)
+    taps[T_BOXH + 2, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2, nb - 1], 0.0)
 
 
 @njit(cache=True)
@@ -506,8 +603,8 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask):
 
     d = mu arccos(beta) / (pi sqrt(1 - beta^2)) (theory.d_pm at Gamma = 0);
     delays 2 xi / w', 2 (1 - xi) / w' and xi / w' (bow -> bridge) in samples
-    with w' = sqrt(1 - beta^2) the damped wave speed; loss half-widths
-    beta * path / w'^2.  Returns False when a delay is too short.
+    with w' = sqrt(1 - beta^2) the damped wave speed; the loss filters
+    (loss_filters) when loss_refit_needed.  Returns False when a delay is too short.
     """
     mu = ctrl[C_MU, n]
     xi = ctrl[C_XI, n]
@@ -527,39 +624,90 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask):
     hs, gm = fr_fold(d, law, r, vc)
     xf[XF_HSTAR] = hs
     xf[XF_GMIN] = gm
-    theta1 = math.pi * om * dt
-    ok = True
-    for q in range(3):
-        delay = db if q == 0 else (dn if q == 1 else do)
-        a = beta * (delay * om * dt) / (om * om) / dt
-        m = 0
-        if a > 0.0:
-            m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)))
-        m = min(m, int(math.floor(delay)) - 4)
-        if m < 0:
-            ok = False
-            m = 0
-        poisson_taps(a, m, theta1, taps[q])
-        xi_[XI_MB + q] = m
-    xi_[XI_NBOX] = 0
-    xi_[XI_REACH] = xi_[XI_MN]
-    if beta > 0.0 and ok:
-        loop_loss(beta * db / om, beta * dn / om, db, dn, theta1, dt, mmax, taps, xi_)
+    if min(math.floor(db), math.floor(dn), math.floor(do)) < 4.0:
+        return False
+    if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
+        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_)
+        xf[XF_LBETA] = beta
+        xf[XF_LXI] = xi
+        xf[XF_LDT] = dt
     recon = RECON_PPM
     if beta == 0.0 and abs(db - round(db)) < 1e-9 and abs(dn - round(dn)) < 1e-9 \
             and abs(do - round(do)) < 1e-9:
         recon = RECON_CONSTANT
     xi_[XI_RECON] = recon
-    return ok
+    return True
+
+
+@njit(cache=True)
+def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
+    """Whether the loss filters must be refitted for these controls.
+
+    The filters depend on beta, xi and dt only through smooth path lengths,
+    so a vibrato or a slow bow-position change refits them when one of beta,
+    xi, 1 - xi or dt has moved by LOSS_REFIT (relative) since the last fit,
+    not every sample (the kernels then differ from exact by ~1e-3 of their
+    width; delays, d and the friction folds are exact every sample).  A
+    delay that became too short for the current kernel's look-ahead, or a
+    change to or from beta = 0, always refits.
+    """
+    lb = xf[XF_LBETA]
+    lx = xf[XF_LXI]
+    ld = xf[XF_LDT]
+    if ld == 0.0 or (beta == 0.0) != (lb == 0.0):
+        return True
+    if abs(beta - lb) > LOSS_REFIT * lb or abs(dt - ld) > LOSS_REFIT * ld \
+            or abs(xi - lx) > LOSS_REFIT * min(lx, 1.0 - lx):
+        return True
+    for q in range(3):
+        delay = db if q == 0 else (dn if q == 1 else do)
+        if xi_[XI_MB + q] > math.floor(delay) - 4.0:
+            return True
+        if q < 2 and xi_[XI_NBOXB + q] > 0 and xi_[XI_REACHB + q] > math.floor(delay) - 5.0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_):
+    """Fit the loss filters of the bridge, nut and bridge-output lines (delays in samples).
+
+    Each line gets its own path's Poisson kernel (line_loss; half-width
+    beta * path / w'^2, in samples beta * delay / w'); the nut line then makes the
+    round trip's gain exact at the low harmonics (fit_round_trip).  Without
+    damping every filter is the identity.
+    """
+    theta1 = math.pi * om * dt
+    for q in range(3):
+        delay = db if q == 0 else (dn if q == 1 else do)
+        a = beta * delay / om
+        m = 0
+        if a > 0.0:
+            m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)), int(math.floor(delay)) - 4)
+        poisson_taps(a, m, theta1, taps[q])
+        xi_[XI_MB + q] = m
+    xi_[XI_NBOXB] = 0
+    xi_[XI_NBOXN] = 0
+    xi_[XI_REACHB] = xi_[XI_MB]
+    xi_[XI_REACHN] = xi_[XI_MN]
+    if beta > 0.0:
+        aB = beta * db / om
+        aN = beta * dn / om
+        hB = line_loss(aB, db, theta1, math.exp(-aB * theta1), dt, mmax, taps, 0, xi_)
+        if hB > 0.0:
+            hN = line_loss(aN, dn, theta1, math.exp(-(aB + aN) * theta1) / hB, dt, mmax, taps, 1, xi_)
+            if hN > 0.0:
+                fit_round_trip(aB + aN, theta1, taps, xi_)
 
 
 @njit(cache=True)
 def exact_prepare(buf, taps, xi_, q, need, n, mask):
     """Make the loss-filtered cells of line q available up to index ``need``."""
-    if q == 1 and xi_[XI_NBOX] > 0:
-        reach = max(xi_[XI_REACH], xi_[XI_MN])
-        xi_[XI_KN] = filtered_nut_upto(buf, taps, xi_[XI_MN], xi_[XI_NBOX],
-                                       min(need, n - 2 - reach), xi_[XI_KN], mask)
+    if q < 2 and xi_[XI_NBOXB + q] > 0:
+        m = xi_[XI_MB + q]
+        reach = max(xi_[XI_REACHB + q], m)
+        xi_[XI_KB + q] = filtered_boxes_upto(buf, taps, q, m, xi_[XI_NBOXB + q],
+                                             min(need, n - 2 - reach), xi_[XI_KB + q], mask)
         return
     xrow = L_XB if q != 1 else L_XN
     m = xi_[XI_MB + q]
@@ -821,6 +969,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
                                                        cells, cidx)
                     buf[L_XB, n & mask] = -mn + d * lam_int
                     buf[L_XN, n & mask] = -mb + d * lam_int
+                    buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + buf[L_XB, n & mask]
                     buf[L_SN, (n + 1) & mask] = buf[L_SN, n & mask] + buf[L_XN, n & mask]
                     xi_[XI_N] = n + 1
                     xf[XF_T] = t0 + dts
@@ -933,6 +1082,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
                 out[2, s] = 2.0 * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask, cells, cidx)
         buf[L_XB, n & mask] = -mn + d * lam_int
         buf[L_XN, n & mask] = -mb + d * lam_int
+        buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + buf[L_XB, n & mask]
         buf[L_SN, (n + 1) & mask] = buf[L_SN, n & mask] + buf[L_XN, n & mask]
         xi_[XI_N] = n + 1
         xf[XF_T] = t0 + dts

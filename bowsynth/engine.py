@@ -116,8 +116,8 @@ class Voice:
             # loss-kernel cores span T_CORE in time; the smallest step has the longest delay
             self.mmax = max(64, int(math.ceil(K.T_CORE * om * longest / 2.0)) + 3)
             size = 1 << max(6, int(math.ceil(math.log2(longest + 2 * self.mmax + 16))))
-            self.buf = np.zeros((6, size))
-            self.taps = np.zeros((5, 2 * self.mmax + 1))
+            self.buf = np.zeros((K.L_ROWS, size))
+            self.taps = np.zeros((K.T_ROWS, 2 * self.mmax + 1))
             self.xf = np.zeros(K.XF_LEN)
             self.xi = np.zeros(K.XI_LEN, dtype=np.int64)
             self.xi[K.XI_BRANCH] = K.BRANCH_FREE

@@ -105,7 +105,7 @@ def test_exact_pitch_independent_of_sample_rate():
 
 
 def test_exact_damped_event_times_converge_under_step_refinement():
-    # with damping the delay model's loss kernel is defined in time (core and boxes),
+    # with damping each delay line's loss kernel is defined in time (core, boxes, reach),
     # so refining the step resolves the same model; the reference is a 256x finer step.
     # From rest, the first 14 events (7 stick-slip cycles, the transient included).
     p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, friction=HYP)
@@ -116,11 +116,10 @@ def test_exact_damped_event_times_converge_under_step_refinement():
     assert len(ref) == 14
     err = {}
     for f in (1, 4, 16, 64):
-        n = 6 if f < 16 else 14                   # 1x, 4x: a grazing slip later differs
-        assert list(runs[f]["kind"][:n]) == list(ref["kind"][:n])
-        err[f] = np.max(np.abs(runs[f]["time"][:n] - ref["time"][:n])) / dt
-    # measured (audio steps): 1x 0.33, 4x 0.022, 16x 0.030, 64x 0.0002
-    assert err[1] < 0.5 and err[4] < 0.05 and err[16] < 0.05 and err[64] < 0.002, err
+        assert list(runs[f]["kind"]) == list(ref["kind"])
+        err[f] = np.max(np.abs(runs[f]["time"] - ref["time"])) / dt
+    # measured (audio steps): 1x 0.093, 4x 0.0105, 16x 0.0011, 64x 0.0002 (second order)
+    assert err[1] < 0.2 and err[4] < 0.03 and err[16] < 0.004 and err[64] < 0.001, err
 
 
 @pytest.mark.parametrize("model", ["exact", "rom"])
