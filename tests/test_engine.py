@@ -3,6 +3,7 @@ references the engine did not compute (bowsynth.reference, bowsynth.friction).""
 import numpy as np
 import pytest
 
+from bowsynth import _kernels as K
 from bowsynth.engine import Voice, simulate
 from bowsynth.errors import ParameterError
 from bowsynth.friction import contact_solutions
@@ -120,6 +121,27 @@ def test_exact_damped_event_times_converge_under_step_refinement():
         err[f] = np.max(np.abs(runs[f]["time"] - ref["time"])) / dt
     # measured (audio steps): 1x 0.093, 4x 0.0105, 16x 0.0011, 64x 0.0002 (second order)
     assert err[1] < 0.2 and err[4] < 0.03 and err[16] < 0.004 and err[64] < 0.001, err
+
+
+@pytest.mark.parametrize("fs", [48000.0, 192000.0])
+@pytest.mark.parametrize("beta", [0.0005, 0.01])
+def test_exact_loss_filters_give_the_modal_damping(beta, fs):
+    # the modal string's mode k decays at beta k pi / w' in time, i.e. loses
+    # exp(-2 beta k pi / w'^2) per round trip (a Poisson kernel); each line passes DC exactly
+    om = np.sqrt(1 - beta ** 2)
+    dt = 2 * 220 / fs
+    v = Voice("exact", dict(mu=0.8, v0=0.1, xi=0.2, beta=beta, friction=HYP), dt=dt)
+    v.process(1)
+    nb, nn = v.xi[K.XI_NBOXB], v.xi[K.XI_NBOXN]
+    assert nb > 0 and nn > 0
+    for q, nbox in ((0, nb), (1, nn)):
+        assert abs(K.line_gain(v.taps, q, v.xi[K.XI_MB + q], nbox, 0.0) - 1.0) < 1e-12
+    for k in range(1, 31):
+        th = k * np.pi * om * dt
+        g = np.prod([K.line_gain(v.taps, q, v.xi[K.XI_MB + q], nbox, th)
+                     for q, nbox in ((0, nb), (1, nn))])
+        ratio = -np.log(g) / (2 * beta * k * np.pi / om)
+        assert abs(ratio - 1.0) < (1e-6 if k == 1 else 0.03), (k, ratio)
 
 
 @pytest.mark.parametrize("model", ["exact", "rom"])

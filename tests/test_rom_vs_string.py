@@ -18,8 +18,9 @@ slip 0.40..0.50) bracket its measured +71.4 cents / 0.453 with room for
 integrator changes, and are far from the string's (+1.7 cents, 0.22).
 Durations: each point is steady (release-spacing spread < 1e-3) well before
 the end of the run used here, and measured in its last 20 time units.
-Not bounded here (reported in the doc as surprises): `exact`'s static bridge
-offset, and its behaviour at mu = 0.8, v0 = 0.05 and mu = 1.2, v0 = 0.1.
+Not bounded here: `exact`'s static bridge offset (in the doc), and the point
+mu = 0.8, v0 = 0.05, where both models need more than 100 time units to
+settle (the benchmark: exact +4.13, string +4.02 cents at t = 240).
 """
 import importlib.util
 from pathlib import Path
@@ -60,6 +61,8 @@ def _modal(mu, v0, beta, T):
 POINTS = [
     (0.8, 0.1, 0.01, 70.0, "helmholtz", 1.0, 0.02),
     (0.5, 0.05, 0.01, 70.0, "helmholtz", 1.0, 0.02),
+    # high force: +3.8 cents flat in both (measured exact - modal = -0.11 cent at t = 100)
+    (1.2, 0.1, 0.01, 100.0, "helmholtz", 1.0, 0.02),
     # double slip (two releases per nominal period): exact and modal agree on the regime and the split;
     # the pitch agrees less well there (exact - modal = +0.5 cent measured at N = 800)
     (0.3, 0.1, 0.02, 70.0, "multi_slip", 1.0, 0.02),
@@ -80,7 +83,8 @@ def test_exact_is_close_to_the_modal_string(mu, v0, beta, T, regime, dcents, dsl
     if regime == "helmholtz":
         # Helmholtz motion: slip ~ xi, pitch within a few cents of the string's own period
         assert abs(m["slip"] - XI) < 0.04 and abs(e["slip"] - XI) < 0.04
-        assert 0.0 < e["cents"] < 3.0
+        # (flattening grows with bow force: +1.7 cents at mu = 0.8, +3.8 at mu = 1.2)
+        assert 0.0 < e["cents"] < (3.0 if mu <= 0.8 else 5.0)
 
 
 def test_rom_is_a_flat_friction_oscillator():
