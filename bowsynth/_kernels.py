@@ -38,11 +38,13 @@ RECON_CONSTANT, RECON_PPM = 0, 1
  XI_REACHB, XI_REACHN, XI_LEN) = range(14)
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
+# (XF_C: wave speed sqrt(T) of the Kirchhoff-Carrier string; XF_PB, XF_PN, XF_PO: its read positions)
 (XF_LAM, XF_T, XF_D, XF_DB, XF_DN, XF_DO, XF_HSTAR, XF_GMIN, XF_LBETA, XF_LXI, XF_LDT,
- XF_PREV) = range(12)
+ XF_C, XF_PB, XF_PN, XF_PO, XF_PREV) = range(16)
 XF_LEN = XF_PREV + N_CTRL
 # rows of the exact model's line buffer: outgoing cells, filtered cells, running sums
-L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_ROWS = 0, 1, 2, 3, 4, 5, 6, 7
+# (L_SIG: the Kirchhoff-Carrier string's travel clock at each sample boundary)
+L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_SIG, L_ROWS = 0, 1, 2, 3, 4, 5, 6, 7, 8
 # rows of the taps array: bridge, nut, bridge output core taps; box radii and heights of
 # line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q
 T_BOXR, T_BOXH, T_ROWS = 3, 4, 7
@@ -504,6 +506,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
 
 
 N_FIT = 32          # harmonics 0 .. N_FIT - 1 fitted by the nut line's boxes
+PUMP = True
 LOSS_REFIT = 1e-3   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
@@ -856,8 +859,187 @@ def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
 
 
 @njit(cache=True)
+def travel_clock(buf, k, mask):
+    """Travel clock at sample boundary k: distance run by the waves since t = 0 in
+    samples of the rest wave speed (before the start the string was at rest)."""
+    if k <= 0:
+        return float(k)
+    return buf[L_SIG, k & mask]
+
+
+@njit(cache=True)
+def read_position(buf, mask, n, target, p_prev):
+    """The fractional sample index p <= n with travel clock sigma(p) = target
+    (sigma is linear between sample boundaries); searched from p_prev."""
+    if target <= 0.0:
+        return target
+    k = min(int(math.floor(p_prev)), n - 1)
+    while k > 0 and travel_clock(buf, k, mask) > target:
+        k -= 1
+    while k + 1 < n and travel_clock(buf, k + 1, mask) <= target:
+        k += 1
+    s0 = travel_clock(buf, k, mask)
+    s1 = travel_clock(buf, k + 1, mask)
+    return k + (target - s0) / (s1 - s0)
+
+
+@njit(cache=True)
+def tension_integral(buf, mask, n, xi, db, dn, alpha):
+    """I = int_0^1 (c u_x)^2 dx of the delay model's string at the start of step n.
+
+    At a point at distance s from the bow on the bridge side the waves are
+    the outgoing f(s) and the returning -f(2 xi - s) (reflected with -1, the
+    same line), and c u_x = +-(f(s) + f(2 xi - s)) (a velocity wave v of
+    speed c has u_x = -+ v / c); so the side's integral is
+    (1/2) int_0^{2 xi} (f(s) + f(2 xi - s))^2 ds over the line's cells (the
+    nut side likewise).  The partner of the outgoing cell a is the cell
+    launched at the mirror position b = 2n - delay - 1 - a (cell centres: the
+    cell just launched meets the wave being read), linearly interpolated.
+    The lines hold each wave as it left the bow (the loss of the path is
+    applied at its end); here a wave that has travelled s is given its loss:
+    its deviation from the path's mean (DC, which does not decay) is scaled
+    by exp(-alpha s), alpha = beta pi / w' the fundamental's decay per unit
+    distance.
+    """
+    acc = 0.0
+    for q in range(2):
+        delay = db if q == 0 else dn
+        path = 2.0 * xi if q == 0 else 2.0 * (1.0 - xi)
+        row = L_XB + q
+        D = int(delay)
+        ds = path / delay
+        mean = 0.0
+        for i in range(D):
+            a_ = n - 1 - i
+            if a_ >= 0:
+                mean += buf[row, a_ & mask]
+        mean /= D
+        r = math.exp(-alpha * ds)
+        ga = math.exp(-0.5 * alpha * ds)          # exp(-alpha s) at the cell's centre s
+        e_path = math.exp(-alpha * path)
+        b0 = n - delay                            # mirror of a = n - 1 - i is b0 + i
+        k0 = int(math.floor(b0))
+        ph = b0 - k0
+        side = 0.0
+        for i in range(D + 1):
+            a_ = n - 1 - i
+            if a_ < 0:
+                break
+            k = k0 + i
+            x0 = buf[row, k & mask] if k >= 0 else 0.0
+            x1 = buf[row, (k + 1) & mask] if k + 1 >= 0 else 0.0
+            sm = (2.0 * mean + (buf[row, a_ & mask] - mean) * ga
+                  + (x0 + ph * (x1 - x0) - mean) * (e_path / ga))
+            side += (1.0 if i < D else delay - D) * sm * sm
+            ga *= r
+        acc += 0.5 * side * ds
+    return acc
+
+
+@njit(cache=True)
+def tension_pump(buf, mask, n, db, dn, e):
+    """The parametric term of a time-varying wave speed, over one step.
+
+    For u_tt = c(t)^2 u_xx the velocity waves R, L (u_t = R + L,
+    c u_x = L - R) obey R' = (c'/2c)(R - L) along their characteristics
+    and L' = (c'/2c)(L - R): a tension change dc moves both waves at a
+    point by (dc/2c)(R - L).  In a line the two waves at a point are the
+    cell f(s) and the returning -f(2 xi - s) (its mirror partner, as in
+    tension_integral), so every cell of the path gets e (f(s) + f(2 xi - s)),
+    e = dc / 2c (a static shape's waves then scale with c, as c u_x must);
+    updated in place (the order matters at O(e^2)).  The cells' running
+    sums are brought up to date.
+    """
+    for q in range(2):
+        delay = db if q == 0 else dn
+        row = L_XB + q
+        D = int(delay)
+        b0 = n - delay
+        k0 = int(math.floor(b0))
+        ph = b0 - k0
+        lo = n
+        for i in range(D + 1):
+            a_ = n - 1 - i
+            if a_ < 0:
+                break
+            k = k0 + i
+            x0 = buf[row, k & mask] if k >= 0 else 0.0
+            x1 = buf[row, (k + 1) & mask] if k + 1 >= 0 else 0.0
+            buf[row, a_ & mask] += e * (buf[row, a_ & mask] + x0 + ph * (x1 - x0))
+            lo = a_
+        srow = L_SB + q
+        for k in range(lo, n):
+            buf[srow, (k + 1) & mask] = buf[srow, k & mask] + buf[row, k & mask]
+
+
+@njit(cache=True)
+def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask):
+    """The Kirchhoff-Carrier string of section 5 in the delay model, for step n.
+
+    Uniform tension T = 1 + (Gamma/2) int_0^1 u_x^2 dx (eq. NLS-Kirchhoff-Carrier's
+    T, as in bowsynth.reference.modal_string): with I = int (c u_x)^2 and
+    c^2 = T, T = 1 + Gamma I / (2 T), so T = (1 + sqrt(1 + 2 Gamma I)) / 2.
+    The waves travel at sqrt(T - beta^2) (the damped speed of every mode
+    at tension T), so the delays become travel times: the travel clock
+    sigma advances by sqrt(T - beta^2) / sqrt(1 - beta^2) per sample and each
+    line is read where sigma is its path length (in rest samples) behind.
+    The gap at tension T is d = mu arccos(beta/c) / (pi sqrt(c^2 - beta^2))
+    (a force mu lambda makes a slope jump mu lambda / T: theory.d_pm with
+    gamma' = mu / c^2), and the bridge force T u_x(0) = 2 c x the arriving
+    wave.  The parametric term of a time-varying speed is tension_pump; the
+    loss filters keep the rest tension.  Returns False when a delay became
+    too short.
+    """
+    mu = ctrl[C_MU, s]
+    xi = ctrl[C_XI, s]
+    dt = ctrl[C_DT, s]
+    beta = ctrl[C_BETA, s]
+    om = math.sqrt(1.0 - beta * beta)
+    if n == 0:
+        xf[XF_PB] = -xf[XF_DB]
+        xf[XF_PN] = -xf[XF_DN]
+        xf[XF_PO] = -xf[XF_DO]
+    I = tension_integral(buf, mask, n, xi, n - xf[XF_PB], n - xf[XF_PN], beta * math.pi / om)
+    T = 0.5 * (1.0 + math.sqrt(1.0 + 2.0 * gamma_ * I))
+    c = math.sqrt(T)
+    c_prev = xf[XF_C] if n > 0 else 1.0
+    if c != c_prev and PUMP:
+        tension_pump(buf, mask, n, n - xf[XF_PB], n - xf[XF_PN], (c - c_prev) / (c + c_prev))
+    wc = math.sqrt(T - beta * beta)
+    s_n = travel_clock(buf, n, mask)
+    buf[L_SIG, (n + 1) & mask] = s_n + wc / om
+    pb = read_position(buf, mask, n, s_n - 2.0 * xi / (om * dt), xf[XF_PB])
+    pn = read_position(buf, mask, n, s_n - 2.0 * (1.0 - xi) / (om * dt), xf[XF_PN])
+    po = read_position(buf, mask, n, s_n - xi / (om * dt), xf[XF_PO])
+    xf[XF_PB] = pb
+    xf[XF_PN] = pn
+    xf[XF_PO] = po
+    db = n - pb
+    dn = n - pn
+    do = n - po
+    if min(db, dn, do) < 4.0:
+        return False
+    xf[XF_DB] = db
+    xf[XF_DN] = dn
+    xf[XF_DO] = do
+    xf[XF_C] = c
+    d = mu * math.acos(beta / c) / (math.pi * wc)
+    xf[XF_D] = d
+    hs, gm = fr_fold(d, law, ctrl[C_RATIO, s], ctrl[C_VC, s])
+    xf[XF_HSTAR] = hs
+    xf[XF_GMIN] = gm
+    xi_[XI_RECON] = RECON_PPM
+    if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
+        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_)
+        xf[XF_LBETA] = beta
+        xf[XF_LXI] = xi
+        xf[XF_LDT] = dt
+    return True
+
+
+@njit(cache=True)
 def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, ev_k, ev_lb, ev_la,
-                  mmax, bridge):
+                  mmax, bridge, gamma_):
     """Run the exact delay model for ``nsamp`` samples (one block).
 
     The two delay lines hold cell averages of the waves leaving the bow
@@ -875,7 +1057,8 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
     the outgoing cells receive the exact step means.
 
     ``bridge``: compute the bridge-force output (the wave arriving at the
-    bridge, T u_x(0) = 2 x its velocity) or leave it 0.
+    bridge, T u_x(0) = 2 c x its velocity) or leave it 0.  ``gamma_`` > 0:
+    the Kirchhoff-Carrier string (exact_tension, every step).
 
     Returns the number of events recorded, or -1 on a too-short delay, -2 on
     event-buffer overflow, -3 on a non-finite state.
@@ -894,6 +1077,11 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
                 xf[XF_PREV + k] = ctrl[k, s]
             for q in range(3):
                 cidx[q] = -(1 << 60)
+        cfac = 1.0
+        if gamma_ > 0.0:
+            if not exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask):
+                return -1
+            cfac = xf[XF_C]
         v0 = ctrl[C_V0, s]
         d = xf[XF_D]
         hs = xf[XF_HSTAR]
@@ -965,8 +1153,8 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
                     out[0, s] = v0 - w_first + d * lam_first
                     out[1, s] = lam_first
                     if bridge:
-                        out[2, s] = 2.0 * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask,
-                                                       cells, cidx)
+                        out[2, s] = 2.0 * cfac * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask,
+                                                              cells, cidx)
                     buf[L_XB, n & mask] = -mn + d * lam_int
                     buf[L_XN, n & mask] = -mb + d * lam_int
                     buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + buf[L_XB, n & mask]
@@ -1079,7 +1267,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
             if const:
                 out[2, s] = 2.0 * exact_value(buf, taps, xi_, 2, n - xf[XF_DO], n, mask)
             else:
-                out[2, s] = 2.0 * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask, cells, cidx)
+                out[2, s] = 2.0 * cfac * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask, cells, cidx)
         buf[L_XB, n & mask] = -mn + d * lam_int
         buf[L_XN, n & mask] = -mb + d * lam_int
         buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + buf[L_XB, n & mask]

@@ -108,9 +108,6 @@ class Voice:
         self.bridge_output = bool(bridge_output)
         p = self.params
         if model == "exact":
-            if p.Gamma != 0.0:
-                raise ParameterError("model 'exact' is the linear string: Gamma must be 0 "
-                                     "(use model 'rom' for the Kirchhoff-Carrier string)")
             om = math.sqrt(1.0 - p.beta ** 2)
             longest = max_delay if max_delay is not None else 2.0 / (om * self.dt)
             # loss-kernel cores span T_CORE in time; the smallest step has the longest delay
@@ -190,7 +187,7 @@ class Voice:
         if self.model == "exact":
             ne = K.exact_process(ctrl, n, self.law, self.buf, self.taps, self.xf, self.xi,
                                  self.cells, self.cidx, out, ev_t, ev_k, ev_lb, ev_la, self.mmax,
-                                 self.bridge_output)
+                                 self.bridge_output, self.params.Gamma)
         else:
             ne = K.rom_process(ctrl, n, self.law, self.params.Gamma, self.params.eps, self.substeps,
                                self.y, self.xf, self.xi, self.cf, self.zm, self.phi, self.lin,

@@ -354,3 +354,91 @@ def test_rom_stick_dynamics_are_the_corrected_paper_equations():
     assert rates[1] == pytest.approx(kap_rate / s1, rel=1e-6)
     # as printed (no s1 on G) the friction rate is wrong by an O(1) factor
     assert abs((G + sig * kap0 / eps) / dpm / lam_rate - 1.0) > 0.2
+
+
+# ---------------------------------------------------------------------------
+# exact with the Kirchhoff-Carrier tension (section 5's string in the delay model)
+# ---------------------------------------------------------------------------
+def _exact_voice_in_mode_1(A, Gamma, xi=0.2, dt=2 * 220 / 48000):
+    """A free exact voice (bow lifted) holding u = A sin(pi x), u_t = 0 at t = 0.
+
+    The lines hold the waves that left the bow in the past: u = A sin(pi x) cos(pi t)
+    is (A/2)[sin pi(x - t) + sin pi(x + t)], so the wave leaving the bow (x = xi)
+    towards the bridge (x = 0) is (A pi / 2) cos pi(xi + t), towards the nut
+    -(A pi / 2) cos pi(t - xi); each cell holds its launch interval's mean."""
+    v = Voice("exact", dict(mu=0.8, v0=0.0, xi=xi, beta=0.0, Gamma=Gamma), dt=dt)
+    mask = v.buf.shape[1] - 1
+    n0 = int(2.5 / dt)
+    ks = np.arange(n0)
+    t0 = (ks - n0) * dt
+    t1 = t0 + dt
+
+    def mean_cos(shift):
+        return (np.sin(np.pi * (shift + t1)) - np.sin(np.pi * (shift + t0))) / (np.pi * dt)
+
+    v.buf[K.L_XB, ks & mask] = (A * np.pi / 2) * mean_cos(xi)
+    v.buf[K.L_XN, ks & mask] = -(A * np.pi / 2) * mean_cos(-xi)
+    for q in (0, 1):
+        v.buf[K.L_SB + q, np.arange(1, n0 + 1) & mask] = np.cumsum(v.buf[K.L_XB + q, ks & mask])
+    v.buf[K.L_SIG, np.arange(1, n0 + 1) & mask] = np.arange(1, n0 + 1)   # at rest tension so far
+    v.xi[K.XI_N] = n0
+    v.xf[K.XF_PB], v.xf[K.XF_PN], v.xf[K.XF_PO] = n0 - 2 * xi / dt, n0 - 2 * (1 - xi) / dt, n0 - xi / dt
+    v.xf[K.XF_C] = 1.0
+    return v
+
+
+def test_exact_kirchhoff_carrier_single_mode_is_the_duffing_oscillator():
+    # u = q(t) sin(pi x) solves the Kirchhoff-Carrier string exactly when
+    # q'' = -pi^2 (1 + Gamma pi^2 q^2 / 4) q (T = 1 + Gamma/2 int u_x^2): its period by scipy
+    from scipy.integrate import solve_ivp
+    A, Gamma = 0.02, 25.0
+
+    def rhs(t, y):
+        return [y[1], -np.pi ** 2 * (1 + Gamma / 4 * np.pi ** 2 * y[0] ** 2) * y[0]]
+
+    def upward(t, y):
+        return y[1]
+    upward.direction = 1
+    sol = solve_ivp(rhs, (0, 60), [A, 0.0], rtol=1e-12, atol=1e-14, events=upward)
+    P_ref = np.diff(sol.t_events[0]).mean()
+    v = _exact_voice_in_mode_1(A, Gamma)
+    ctrl = v.constant_controls(int(40 / v.dt))
+    ctrl[K.C_MU] = 0.0                                  # bow lifted: free vibration
+    out, _ = v.process(ctrl.shape[1], ctrl)
+    bf = out[2]
+    i = np.where((bf[:-1] < 0) & (bf[1:] >= 0))[0]
+    tc = (i + -bf[i] / (bf[i + 1] - bf[i])) * v.dt
+    P = np.diff(tc[2:]).mean()
+    shift = cents(2.0, P_ref)
+    assert 15.0 < shift < 17.0                          # 15.9 cents sharp
+    # measured 0.06 cent; travel times alone (no parametric term) give ~5 cents flat of it
+    assert abs(cents(P, P_ref)) < 0.3, cents(P, P_ref)
+
+
+def test_exact_kirchhoff_carrier_pitch_rise_matches_the_modal_string():
+    # bowed, Gamma = 1: the tension rises ~3.5 % and the note goes ~33 cents sharp;
+    # the pitch shift against Gamma = 0 of each model (measured: exact -33.85, modal -33.46 cents)
+    from bowsynth.reference import modal_string
+    shifts = {}
+    for Gamma in (0.0, 1.0):
+        p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, Gamma=Gamma, friction=HYP)
+        r = simulate("exact", p, 70.0, dt=2 * 220 / 48000, block_size=4096, outputs=["friction"])
+        Pe, _, _ = steady_period(r.events, 50.0)
+        m = modal_string(0.8, 0.1, 0.2, beta=0.01, Gamma=Gamma, friction=HYP, n_modes=400,
+                         dt=1 / 2000, duration=70.0, output_every=50)
+        rel = np.array([e.time for e in m.events if e.kind == "slip" and e.time > 50.0])
+        Pm = np.diff(rel).mean()
+        shifts[Gamma] = (Pe, Pm)
+    se = cents(shifts[1.0][0], shifts[0.0][0])
+    sm = cents(shifts[1.0][1], shifts[0.0][1])
+    assert -36.0 < sm < -31.0, sm
+    assert abs(se / sm - 1.0) < 0.03, (se, sm)
+
+
+def test_exact_kirchhoff_carrier_block_size_invariance():
+    p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, Gamma=1.0, friction=HYP)
+    ref = simulate("exact", p, 12.0, dt=2 * 220 / 48000, block_size=8192)
+    for bs in (1, 65):
+        r = simulate("exact", p, 12.0, dt=2 * 220 / 48000, block_size=bs)
+        for k in ref.signals:
+            assert np.array_equal(r.signals[k], ref.signals[k])
