@@ -292,9 +292,6 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     model = pre.model if model is None else model
     if model not in ("exact", "rom"):
         raise ParameterError(f"model = {model!r}; valid: exact, rom")
-    if model == "exact" and pre.kind == "dimensionless" and pre.params["Gamma"] != 0.0:
-        raise ParameterError(f"preset {pre.name} has Gamma = {pre.params['Gamma']:g}: the exact "
-                             "model is the linear string; use model 'rom'")
     if output not in OUTPUTS:
         raise ParameterError(f"output = {output!r}; valid: {', '.join(OUTPUTS)}")
     if gain is not None:

@@ -254,7 +254,8 @@ def simulate(model: str, params, duration: float, *, dt: float,
     model : {"exact", "rom"}
         ``exact``: the section-2 ROM with the appendix-A delay terms (the
         travelling-wave form of the linear string, extended with modal
-        damping); ``rom``: the section-5 reduced order model.
+        damping, and for Gamma > 0 with the Kirchhoff-Carrier tension of
+        section 5); ``rom``: the section-5 reduced order model.
     params : mapping or StringParams
         Keys ``mu, v0, xi, beta, Gamma`` (``eps``, ``friction`` optional).
     duration : float

@@ -45,8 +45,10 @@ at x = 0 and the bow at x = xi L::
     mu    = mu_s F_N / T0           friction limit: T0 [u'(xi-) - u'(xi+)] = friction force
     v0    = v_bow / c
     beta  = 1 / (2 Q)               damping ratio of every mode
-    Gamma = EA / T0                 Kirchhoff-Carrier stiffness (rom only; the exact
-                                    model is the linear string and uses Gamma = 0)
+    Gamma = EA / T0                 Kirchhoff-Carrier stiffness (used by rom; the exact
+                                    model plays instrument presets as the linear string:
+                                    at their amplitudes the tension's pitch rise is ~0.1
+                                    cent and costs 3.5x the time)
     xi    = bow-bridge distance / L
     ratio = mu_d / mu_s
     vc    = v_c / c                 (dimensionless characteristic slip velocity)
@@ -234,10 +236,12 @@ class Preset:
         return force * self.mu_per_force
 
     def engine_params(self, model: str | None = None) -> dict:
-        """Parameters for :class:`bowsynth.engine.Voice` (Gamma = 0 for the exact model)."""
+        """Parameters for :class:`bowsynth.engine.Voice` (the exact model plays an
+        instrument preset as the linear string, Gamma = 0; a dimensionless preset's
+        Gamma is used as given)."""
         m = model or self.model
         p = dict(self.params)
-        if m == "exact":
+        if m == "exact" and self.kind == "instrument":
             p["Gamma"] = 0.0
         return p
 
@@ -403,9 +407,6 @@ def preset_from_dict(data: Mapping, *, name: str = "preset", path: str = "<dict>
             params, scales = _dimensionless(top, tabs["string"], tabs["bow"], fr, where=where)
     except ParameterError as e:
         raise InputFileError(f"{where}: {e}") from None
-    if model == "exact" and params["Gamma"] != 0.0 and kind == "dimensionless":
-        raise InputFileError(f"{where}: model = 'exact' is the linear string: Gamma must be 0 "
-                             "(use model = 'rom' for Gamma > 0)")
     return Preset(name=name, path=path, description=top["description"], kind=kind, paper=paper,
                   model=model, body=body, f0_hz=scales["f0"], params=params, T0=scales["T0"],
                   c=scales["c"], L=scales["L"], attack_s=gest.get("attack_s", 0.08),

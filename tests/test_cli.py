@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import soundfile as sf
 
@@ -49,6 +50,17 @@ def test_render_writes_wav_and_sidecar(tmp_path, capsys):
     assert rc == 0 and sf.info(str(out)).frames == 9600
 
 
+def test_exact_plays_a_dimensionless_kirchhoff_carrier_preset(tmp_path, capsys):
+    out = tmp_path / "g.wav"
+    rc, so, err = run(["render", "--preset", "paper_gamma10_vw", "--model", "exact",
+                       "--duration", "0.5", "--out", str(out), "-q"], capsys)
+    assert rc == 0, err
+    meta = json.loads((tmp_path / "g.wav.json").read_text())
+    assert meta["model"] == "exact" and meta["params_dimensionless"]["Gamma"] == 10.0
+    y, _ = sf.read(str(out))
+    assert np.std(y[len(y) // 2:]) > 0.05          # a sounding note, normalised to -1 dBFS
+
+
 def test_default_output_name(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     rc, _, err = run(["render", "--duration", "0.2", "-q", "--gain", "0", "--subtype", "FLOAT"], capsys)
@@ -82,7 +94,6 @@ def test_control_file(tmp_path, capsys):
     (["render", "--out", "x.mp3"], [".wav"]),
     (["render", "--out", "/nonexistent/dir/x.wav"], ["does not exist"]),
     (["render", "--frobnicate"], ["unrecognized"]),
-    (["render", "--preset", "paper_gamma10", "--model", "exact"], ["Gamma", "rom"]),
     (["presets", "nosuch"], ["not found"]),
     ([], ["required"]),
 ])

@@ -138,8 +138,8 @@ def test_dimensionless_checks():
     base = {"schema_version": 1, "description": "x", "kind": "dimensionless", "f0_hz": 220.0,
             "model": "exact", "string": {"beta": 0.1, "Gamma": 10.0},
             "bow": {"mu": 1.0, "v0": 0.1, "xi": 0.5}, "friction": {"law": "coulomb"}}
-    with pytest.raises(InputFileError, match="Gamma must be 0"):
-        preset_from_dict(base, path="p.toml")
+    # the exact model plays a dimensionless preset's Kirchhoff-Carrier string as given
+    assert preset_from_dict(base, path="p.toml").engine_params()["Gamma"] == 10.0
     ok = dict(base, model="rom")
     assert preset_from_dict(ok).params["Gamma"] == 10.0
     bad = dict(ok, bow={"mu": 1.0, "v0": 0.1, "xi": 1.0})
