@@ -1017,12 +1017,12 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask):
     db = n - pb
     dn = n - pn
     do = n - po
+    xf[XF_C] = c
     if min(db, dn, do) < 4.0:
         return False
     xf[XF_DB] = db
     xf[XF_DN] = dn
     xf[XF_DO] = do
-    xf[XF_C] = c
     d = mu * math.acos(beta / c) / (math.pi * wc)
     xf[XF_D] = d
     hs, gm = fr_fold(d, law, ctrl[C_RATIO, s], ctrl[C_VC, s])
@@ -1061,7 +1061,8 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
     the Kirchhoff-Carrier string (exact_tension, every step).
 
     Returns the number of events recorded, or -1 on a too-short delay, -2 on
-    event-buffer overflow, -3 on a non-finite state.
+    event-buffer overflow, -3 on a non-finite state, -4 on a delay made too
+    short by the Kirchhoff-Carrier tension.
     """
     mask = buf.shape[1] - 1
     cap = ev_t.shape[0]
@@ -1080,7 +1081,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
         cfac = 1.0
         if gamma_ > 0.0:
             if not exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask):
-                return -1
+                return -4
             cfac = xf[XF_C]
         v0 = ctrl[C_V0, s]
         d = xf[XF_D]

@@ -211,9 +211,12 @@ class Voice:
                                  "move the bow further from the bridge/nut or oversample")
         if code == -2:
             raise InstabilityError(f"more than 8 switches per sample in the {where} ({names})")
+        if code == -4:
+            T = float(self.xf[K.XF_C]) ** 2
+            raise InstabilityError(f"in the {where} the Kirchhoff-Carrier tension reached T = {T:.4g} "
+                                   f"and shortened a delay line below 4 samples (Gamma={self.params.Gamma:g}, "
+                                   f"{names}): lower Gamma or the bow force, or oversample")
         raise InstabilityError(f"the state became non-finite in the {where} ({names})")
-
-
 
 
 def _control_block(voice: Voice, controls: Mapping[str, Any] | None, t: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ import pytest
 
 from bowsynth import _kernels as K
 from bowsynth.engine import Voice, simulate
-from bowsynth.errors import ParameterError
+from bowsynth.errors import InstabilityError, ParameterError
 from bowsynth.friction import contact_solutions
 from bowsynth.reference import waveguide_exact
 
@@ -233,6 +233,9 @@ def test_bad_inputs_give_clear_errors():
         simulate("exact", dict(mu=1, v0=0.1, xi=0.2, friction={"law": "magic"}), 1.0, dt=0.01)
     with pytest.raises(ParameterError, match="delay"):
         simulate("exact", dict(mu=1, v0=0.1, xi=0.01), 1.0, dt=0.01)
+    with pytest.raises(InstabilityError, match="Kirchhoff-Carrier tension reached T = .*Gamma=100000"):
+        simulate("exact", dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, Gamma=1e5, friction=HYP), 5.0,
+                 dt=2 * 220 / 48000)
 
 
 def test_coulomb_switches_keep_lambda_continuous():
