@@ -1,8 +1,11 @@
 """numba kernels of the bowsynth engine: friction laws, the ``exact`` delay model
 and the ``rom`` reduced order model, sample loops without Python objects.
 
-All kernels are ``@njit(cache=True)`` without ``fastmath`` (NaN checks must
-survive).  Every jitted function of the engine lives in this module, because
+All kernels are ``@njit(cache=True, _nrt=False)`` without ``fastmath`` (NaN
+checks must survive).  Without numba's reference-counting runtime no array
+can be allocated inside a kernel (scratch arrays come from the caller), and
+passing arrays between kernels costs no atomic reference counts, which took
+40 % of the exact model's time.  Every jitted function of the engine lives in this module, because
 numba's cache does not notice changes in functions of other files (the
 reference solvers and the benchmark baseline keep their own).  Module globals
 read by kernels are true constants only (numba freezes them at compile time);
@@ -56,7 +59,7 @@ GAUSS3_X = (0.1127016653792583, 0.5, 0.8872983346207417)
 GAUSS3_W = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def controls_changed(ctrl, s, xf, prev):
     """True when a control other than v0 differs at sample s from the values in xf[prev:]."""
     for k in range(1, N_CTRL):
@@ -68,7 +71,7 @@ def controls_changed(ctrl, s, xf, prev):
 # ---------------------------------------------------------------------------
 # friction laws (DESIGN.md section 3): lambda = sign(h) phi(|h|) in slip
 # ---------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fr_phi(h, law, r, vc):
     """phi(h) for h >= 0: 1 (Coulomb), r + (1-r) vc/(vc+h), r + (1-r) exp(-h/vc)."""
     if law == LAW_HYPERBOLIC:
@@ -78,7 +81,7 @@ def fr_phi(h, law, r, vc):
     return 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fr_dphi(h, law, r, vc):
     """phi'(h) for h >= 0."""
     if law == LAW_HYPERBOLIC:
@@ -88,7 +91,7 @@ def fr_dphi(h, law, r, vc):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fr_fold(d, law, r, vc):
     """Fold of the slip+ branch of the load line: (h*, g_min).
 
@@ -109,7 +112,7 @@ def fr_fold(d, law, r, vc):
     return hs, hs + d * fr_phi(hs, law, r, vc)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fr_slip_root(w, d, law, r, vc, hs):
     """Stable slip velocity h > h* with h + d phi(h) = w (requires w >= g_min)."""
     if law == LAW_COULOMB:
@@ -148,7 +151,7 @@ def fr_slip_root(w, d, law, r, vc, hs):
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fr_lambda(w, d, law, r, vc, hs, branch):
     """Friction lambda on a branch for the load-line value w (h = w - d lambda)."""
     if branch == 0:
@@ -158,7 +161,7 @@ def fr_lambda(w, d, law, r, vc, hs, branch):
     return -fr_phi(fr_slip_root(-w, d, law, r, vc, hs), law, r, vc)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fr_resolve(w, d, gmin, branch):
     """McIntyre-Woodhouse rule: the branch that holds at w, given the current one.
 
@@ -195,7 +198,7 @@ def fr_resolve(w, d, gmin, branch):
 # ---------------------------------------------------------------------------
 # exact (delay) model: finite-volume waveguide
 # ---------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def poisson_taps(a, m, theta1, out):
     """Loss taps: band-limited Poisson kernel of half-width ``a`` samples on |j| <= m.
 
@@ -229,7 +232,7 @@ def poisson_taps(a, m, theta1, out):
 SR_RATIO = 8.0   # jump / side variation above which a cell is read as holding a jump
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def recon_cell(buf, row, i, mask):
     """Reconstruction of cell i: (kind, p0, p1, p2, q0, q1, theta).
 
@@ -292,7 +295,7 @@ def recon_cell(buf, row, i, mask):
     return 0, vl, dv, 6.0 * a0 - 3.0 * (vl + vr), 0.0, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def cell_value(kind, p0, p1, p2, q0, q1, th, u):
     if kind == 0:
         return p0 + u * (p1 + p2 * (1.0 - u))
@@ -301,7 +304,7 @@ def cell_value(kind, p0, p1, p2, q0, q1, th, u):
     return q0 + q1 * u
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     """Integral of the cell reconstruction from u = a to u = b (0 <= a <= b <= 1)."""
     if kind == 0:
@@ -316,7 +319,7 @@ def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def recon_value(buf, row, p, mask):
     """Point value of the reconstructed signal at position p."""
     f0 = math.floor(p)
@@ -324,7 +327,7 @@ def recon_value(buf, row, p, mask):
     return cell_value(k, a, b, c, d, e, t, p - f0)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def first_crossing(w0, w1, c, thr, lo, up):
     """First theta in (lo, 1] where w(theta) = w0 + theta (w1 - w0) + c theta (1 - theta)
     crosses thr upwards (up = True) or downwards; 2.0 when it does not.
@@ -359,7 +362,7 @@ def first_crossing(w0, w1, c, thr, lo, up):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     """Compute the loss-filtered cells y[k] = sum_j h_j x[k - j] for kdone < k <= k_hi."""
     for k in range(kdone + 1, k_hi + 1):
@@ -370,7 +373,7 @@ def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     return max(kdone, k_hi)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     """Cells of line q: y[k] = sum_j h_j x[k - j] + sum_b height_b sum_{|i| <= r_b} x[k - i].
 
@@ -399,14 +402,14 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     return max(kdone, k_hi)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def poisson_bl(a, j):
     """Band-limited Poisson kernel of half-width a (samples) at integer j."""
     sgn = -1.0 if (j % 2) != 0 else 1.0
     return a * (1.0 - sgn * math.exp(-a * math.pi)) / (math.pi * (a * a + j * j))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def box_gain(rr, theta):
     """Frequency response of a box of real half-width rr on cells:
     sum_{|i| <= floor(rr)} x[k - i] + frac(rr) (x[k - floor(rr) - 1] + x[k + floor(rr) + 1])."""
@@ -417,13 +420,13 @@ def box_gain(rr, theta):
     return math.sin((r + 0.5) * theta) / math.sin(0.5 * theta) + 2.0 * fr * math.cos((r + 1) * theta)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def poisson_mass(a, t0, t1):
     """Integral of the Poisson kernel (a / pi) / (a^2 + t^2) from t0 to t1."""
     return (math.atan(t1 / a) - math.atan(t0 / a)) / math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def line_gain(taps, q, m, nbox, theta):
     """Frequency response of line q's loss filter (core taps and boxes) at theta (rad/sample)."""
     h = 0.0
@@ -434,7 +437,7 @@ def line_gain(taps, q, m, nbox, theta):
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
     """Loss filter of line q (0 bridge, 1 nut): the Poisson kernel of its own path.
 
@@ -506,12 +509,18 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
 
 
 N_FIT = 32          # harmonics 0 .. N_FIT - 1 fitted by the nut line's boxes
+# rows of the exact model's scratch array (shape W_SHAPE): the loss fit's matrices and
+# vectors, the step's breakpoints (no allocation inside the kernels: they run without NRT)
+W_A = 0
+W_M = W_A + N_FIT
+W_R, W_WT, W_RHS, W_X, W_BPS = (W_M + MAX_BOXES + 1 + k for k in range(5))
+W_SHAPE = (W_BPS + 1, max(N_FIT, MAX_BOXES + 1, 16))
 PUMP = True
 LOSS_REFIT = 1e-3   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
-@njit(cache=True)
-def fit_round_trip(a, theta1, taps, xi_):
+@njit(cache=True, _nrt=False)
+def fit_round_trip(a, theta1, taps, xi_, work):
     """Refit the nut line's core scale and box heights so that the round trip
     (bridge line x nut line) has the Poisson gain exp(-a k theta1) at the
     harmonics k = 0 .. N_FIT - 1.
@@ -534,9 +543,10 @@ def fit_round_trip(a, theta1, taps, xi_):
     kf = N_FIT
     if kf * theta1 > 0.9 * math.pi:
         kf = max(2, int(0.9 * math.pi / theta1))
-    A = np.zeros((kf, nu))
-    r = np.zeros(kf)
-    wt = np.ones(kf)
+    A = work[W_A:W_A + kf, :nu]
+    r = work[W_R, :kf]
+    wt = work[W_WT, :kf]
+    wt[:] = 1.0
     wt[0] = 100.0
     if kf > 1:
         wt[1] = 100.0
@@ -553,8 +563,8 @@ def fit_round_trip(a, theta1, taps, xi_):
             A[k, b + 1] = g
             hn += taps[T_BOXH + 2, b] * box_gain(taps[T_BOXR + 2, b], 0.0) * g
         r[k] = math.exp(-a * th) / gb - hn
-    M = np.zeros((nu, nu))
-    rhs = np.zeros(nu)
+    M = work[W_M:W_M + nu, :nu]
+    rhs = work[W_RHS, :nu]
     for i in range(nu):
         for j in range(nu):
             acc = 0.0
@@ -585,7 +595,7 @@ def fit_round_trip(a, theta1, taps, xi_):
             for j in range(c, nu):
                 M[i, j] -= f * M[c, j]
             rhs[i] -= f * rhs[c]
-    x = np.zeros(nu)
+    x = work[W_X, :nu]
     for i in range(nu - 1, -1, -1):
         acc = rhs[i]
         for j in range(i + 1, nu):
@@ -600,8 +610,8 @@ def fit_round_trip(a, theta1, taps, xi_):
     taps[T_BOXH + 2, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2, nb - 1], 0.0)
 
 
-@njit(cache=True)
-def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask):
+@njit(cache=True, _nrt=False)
+def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work):
     """Derived coefficients of the exact model for the controls of sample n.
 
     d = mu arccos(beta) / (pi sqrt(1 - beta^2)) (theory.d_pm at Gamma = 0);
@@ -630,7 +640,7 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask):
     if min(math.floor(db), math.floor(dn), math.floor(do)) < 4.0:
         return False
     if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
-        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_)
+        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
         xf[XF_LBETA] = beta
         xf[XF_LXI] = xi
         xf[XF_LDT] = dt
@@ -642,7 +652,7 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
     """Whether the loss filters must be refitted for these controls.
 
@@ -671,8 +681,8 @@ def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
     return False
 
 
-@njit(cache=True)
-def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_):
+@njit(cache=True, _nrt=False)
+def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     """Fit the loss filters of the bridge, nut and bridge-output lines (delays in samples).
 
     Each line gets its own path's Poisson kernel (line_loss; half-width
@@ -700,10 +710,10 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_):
         if hB > 0.0:
             hN = line_loss(aN, dn, theta1, math.exp(-(aB + aN) * theta1) / hB, dt, mmax, taps, 1, xi_)
             if hN > 0.0:
-                fit_round_trip(aB + aN, theta1, taps, xi_)
+                fit_round_trip(aB + aN, theta1, taps, xi_, work)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def exact_prepare(buf, taps, xi_, q, need, n, mask):
     """Make the loss-filtered cells of line q available up to index ``need``."""
     if q < 2 and xi_[XI_NBOXB + q] > 0:
@@ -718,7 +728,7 @@ def exact_prepare(buf, taps, xi_, q, need, n, mask):
                                    xi_[XI_KB + q], mask)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def exact_value(buf, taps, xi_, q, p, n, mask):
     """Loss-filtered outgoing wave of line q (0 bridge, 1 nut, 2 bridge output) at the point p."""
     if xi_[XI_RECON] == RECON_CONSTANT:
@@ -731,7 +741,7 @@ def exact_value(buf, taps, xi_, q, p, n, mask):
     return recon_value(buf, L_YB + q, p, mask)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fill_cell(buf, row, i, cells, j):
     """cells[j] <- reconstruction of cell i (kind, 6 coefficients) and its range (lo, hi)."""
     k, a, b, cc, d, e, t = recon_cell(buf, row, i, mask_of(buf))
@@ -754,12 +764,12 @@ def fill_cell(buf, row, i, cells, j):
     cells[j, 9] = hi
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def mask_of(buf):
     return buf.shape[1] - 1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def step_line(buf, taps, xi_, q, p0, n, mask, cells, cidx, bps, nbp):
     """Reconstruction of line q over the step [p0, p0 + 1]; returns (mean, nbp).
 
@@ -803,7 +813,7 @@ def step_line(buf, taps, xi_, q, p0, n, mask, cells, cidx, bps, nbp):
     return mean, nbp
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def line_range(cells, q, u0):
     """(lo, hi) bound of line q over the step (the range of the cells it touches)."""
     j0 = 2 * q
@@ -812,7 +822,7 @@ def line_range(cells, q, u0):
     return cells[j0, 8], cells[j0, 9]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def line_at(cells, q, th, right):
     """Reconstructed line q at theta inside the step.
 
@@ -838,7 +848,7 @@ def line_at(cells, q, th, right):
                       cells[j, 6], u)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
     """The wave arriving at the bridge at the point p (line 2, cells cached in cells[4:6])."""
     if p < -4.0:
@@ -858,7 +868,7 @@ def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
                       cells[4, 6], p - f0)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def travel_clock(buf, k, mask):
     """Travel clock at sample boundary k: distance run by the waves since t = 0 in
     samples of the rest wave speed (before the start the string was at rest)."""
@@ -867,7 +877,7 @@ def travel_clock(buf, k, mask):
     return buf[L_SIG, k & mask]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def read_position(buf, mask, n, target, p_prev):
     """The fractional sample index p <= n with travel clock sigma(p) = target
     (sigma is linear between sample boundaries); searched from p_prev."""
@@ -883,7 +893,7 @@ def read_position(buf, mask, n, target, p_prev):
     return k + (target - s0) / (s1 - s0)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def tension_integral(buf, mask, n, xi, db, dn, alpha):
     """I = int_0^1 (c u_x)^2 dx of the delay model's string at the start of step n.
 
@@ -936,7 +946,7 @@ def tension_integral(buf, mask, n, xi, db, dn, alpha):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def tension_pump(buf, mask, n, db, dn, e):
     """The parametric term of a time-varying wave speed, over one step.
 
@@ -972,8 +982,8 @@ def tension_pump(buf, mask, n, db, dn, e):
             buf[srow, (k + 1) & mask] = buf[srow, k & mask] + buf[row, k & mask]
 
 
-@njit(cache=True)
-def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask):
+@njit(cache=True, _nrt=False)
+def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work):
     """The Kirchhoff-Carrier string of section 5 in the delay model, for step n.
 
     Uniform tension T = 1 + (Gamma/2) int_0^1 u_x^2 dx (eq. NLS-Kirchhoff-Carrier's
@@ -1030,16 +1040,16 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask):
     xf[XF_GMIN] = gm
     xi_[XI_RECON] = RECON_PPM
     if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
-        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_)
+        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
         xf[XF_LBETA] = beta
         xf[XF_LXI] = xi
         xf[XF_LDT] = dt
     return True
 
 
-@njit(cache=True)
-def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, ev_k, ev_lb, ev_la,
-                  mmax, bridge, gamma_):
+@njit(cache=True, _nrt=False)
+def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, ev_t, ev_k, ev_lb,
+                  ev_la, mmax, bridge, gamma_):
     """Run the exact delay model for ``nsamp`` samples (one block).
 
     The two delay lines hold cell averages of the waves leaving the bow
@@ -1067,12 +1077,12 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
     mask = buf.shape[1] - 1
     cap = ev_t.shape[0]
     ne = 0
-    bps = np.zeros(16)
+    bps = work[W_BPS, :16]
     for s in range(nsamp):
         n = xi_[XI_N]
         changed = n == 0 or controls_changed(ctrl, s, xf, XF_PREV)
         if changed:
-            if not exact_coefs(ctrl, s, law, xf, xi_, taps, mmax, mask):
+            if not exact_coefs(ctrl, s, law, xf, xi_, taps, mmax, mask, work):
                 return -1
             for k in range(N_CTRL):
                 xf[XF_PREV + k] = ctrl[k, s]
@@ -1080,7 +1090,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, out, ev_t, 
                 cidx[q] = -(1 << 60)
         cfac = 1.0
         if gamma_ > 0.0:
-            if not exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask):
+            if not exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work):
                 return -4
             cfac = xf[XF_C]
         v0 = ctrl[C_V0, s]
@@ -1295,7 +1305,7 @@ GL8_W = (0.1012285362903763, 0.2223810344533745, 0.3137066458778873, 0.362683783
          0.3626837833783620, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def s3_sum(xi):
     """S3 = sum_{k>=2} sin^2(k pi xi) / (k^3 pi): 4096 terms plus the tail's mean 1/(4 K^2 pi).
 
@@ -1311,7 +1321,7 @@ def s3_sum(xi):
     return (acc + 0.25 / (kmax + 0.5) ** 2) / math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_coefs(ctrl, s, law, gamma_, eps, cf):
     mu = ctrl[C_MU, s]
     xi = ctrl[C_XI, s]
@@ -1336,7 +1346,7 @@ def rom_coefs(ctrl, s, law, gamma_, eps, cf):
         cf[CF_GMIN] = gm
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_gamma(lam, cf):
     """gamma(lambda): real root of p g^3 + g = lambda mu (eq. NLS gammaEquation)."""
     p = cf[CF_P]
@@ -1349,20 +1359,20 @@ def rom_gamma(lam, cf):
     return g
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_c2(y1, g, cf):
     """Corrected c^2 = 1 + Gamma/2 (q gamma^2 + pi^2 ybar1^2 / 2) (eq. NLS-FinalWaveSpeed, corrected)."""
     return 1.0 + 0.5 * cf[CF_GAMMA] * (cf[CF_Q] * g * g + 0.5 * math.pi * math.pi * y1 * y1)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_gap_density(c2, beta):
     """c^2 arccos(beta/c) / (pi sqrt(c^2 - beta^2)): d_pm = gamma' times this (eq. NLS-dPlusMinus)."""
     c = math.sqrt(c2)
     return c2 * math.acos(beta / c) / (math.pi * math.sqrt(c2 - beta * beta))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_integrals(y1, g, cf):
     """Load-line integrals at fixed ybar1 from lambda = 0 to gamma(lambda) = g.
 
@@ -1400,12 +1410,12 @@ def rom_integrals(y1, g, cf):
     return half * D, half * Y2, half * dD, half * dY
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_lam_from_gamma(g, cf):
     return g * (1.0 + cf[CF_P] * g * g) / cf[CF_MU]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_dpm(y1, lam, cf):
     """d_pm(ybar1, lambda) = gamma' c^2 arccos(beta/c) / (pi sqrt(c^2 - beta^2)) (eq. NLS-dPlusMinus)."""
     g = rom_gamma(lam, cf)
@@ -1413,7 +1423,7 @@ def rom_dpm(y1, lam, cf):
     return gp * rom_gap_density(rom_c2(y1, g, cf), cf[CF_BETA])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_stick_lambda(w, y1, cf):
     """lambda with D(lambda) = w on the stick branch (h = 0)."""
     d0 = rom_dpm(y1, 0.0, cf)
@@ -1430,7 +1440,7 @@ def rom_stick_lambda(w, y1, cf):
     return rom_lam_from_gamma(g, cf)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_slip_residual(x, w, y1, sgn, law, cf):
     """F(x) = x + sgn D(sgn phi(x)) - sgn w and F'(x) = 1 + d_pm phi'(x) (x = |h|)."""
     la = sgn * fr_phi(x, law, cf[CF_R], cf[CF_VC])
@@ -1440,7 +1450,7 @@ def rom_slip_residual(x, w, y1, sgn, law, cf):
     return F, dF
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_slip_h(w, y1, sgn, law, cf):
     """Slip velocity x = |h| of the stable intersection: x + sgn D(sgn phi(x)) = sgn w.
 
@@ -1498,7 +1508,7 @@ def rom_slip_h(w, y1, sgn, law, cf):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_fold(y1, law, cf):
     """(h*, g_min): fold of the slip+ branch in the load-line coordinate w = h + D(lambda)."""
     r = cf[CF_R]
@@ -1526,7 +1536,7 @@ def rom_fold(y1, law, cf):
     return hs, hs + D
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_lambda(y, br, v0, law, cf):
     """lambda slaved to the load-line coordinate w = v0 - s1 ytilde2 + kappatilde on branch br."""
     if cf[CF_MU] == 0.0 or br == BRANCH_FREE:
@@ -1538,7 +1548,7 @@ def rom_lambda(y, br, v0, law, cf):
     return br * fr_phi(x, law, cf[CF_R], cf[CF_VC])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_physical(y, lam, cf):
     """(ybar2, kappa) from the load-line coordinates (ytilde2, kappatilde) and lambda."""
     D, Y2, _a, _b = rom_integrals(y[0], rom_gamma(lam, cf), cf)
@@ -1547,7 +1557,7 @@ def rom_physical(y, lam, cf):
     return y2, kap
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_rhs(y, br, v0, law, cf, dy):
     """Right-hand side of the ROM in load-line coordinates; returns lambda.
 
@@ -1578,7 +1588,7 @@ def rom_rhs(y, br, v0, law, cf, dy):
     return lam
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_event(y, br, v0, law, cf):
     """Event function of branch br, positive while it holds (linear in w for Gamma = 0).
 
@@ -1595,7 +1605,7 @@ def rom_event(y, br, v0, law, cf):
     return br * w - gm
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_rk4(y, br, v0, law, cf, hstep, k1, k2, k3, k4, tmp, out):
     """One classical Runge-Kutta step of length hstep from y (k1 = f(y) given)."""
     for i in range(3):
@@ -1611,13 +1621,13 @@ def rom_rk4(y, br, v0, law, cf, hstep, k1, k2, k3, k4, tmp, out):
         out[i] = y[i] + hstep * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_is_linear(br, law, cf):
     """The ROM is a linear ODE in (ybar1, ytilde2, kappatilde) on stick and on Coulomb slip at Gamma = 0."""
     return cf[CF_GAMMA] == 0.0 and cf[CF_MU] > 0.0 and (br == 0 or (law == LAW_COULOMB and br != BRANCH_FREE))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_matrix(br, cf, M):
     """Z' = M Z for Z = (ybar1, ytilde2, kappatilde, 1, v0) on a linear branch (Gamma = 0).
 
@@ -1650,8 +1660,8 @@ def rom_matrix(br, cf, M):
         M[2, 3] = -se * d * br
 
 
-@njit(cache=True)
-def expm5(A, h, out):
+@njit(cache=True, _nrt=False)
+def expm5(A, h, out, tmp, term):
     """exp(A h) of a 5x5 matrix: scaling and squaring with an 18-term Taylor series."""
     nrm = 0.0
     for i in range(5):
@@ -1664,11 +1674,10 @@ def expm5(A, h, out):
         nrm *= 0.5
         sq += 1
     scale = h / (2.0 ** sq)
-    term = np.eye(5)
-    tmp = np.empty((5, 5))
     for i in range(5):
         for j in range(5):
             out[i, j] = 1.0 if i == j else 0.0
+            term[i, j] = out[i, j]
     for k in range(1, 19):
         for i in range(5):
             for j in range(5):
@@ -1692,14 +1701,14 @@ def expm5(A, h, out):
                 out[i, j] = tmp[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_linear_step(y, v0, P, out):
     """out = the (ybar1, ytilde2, kappatilde) part of P (y, 1, v0)."""
     for i in range(3):
         out[i] = P[i, 0] * y[0] + P[i, 1] * y[1] + P[i, 2] * y[2] + P[i, 3] + P[i, 4] * v0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rom_next_branch(y, br, v0, law, cf):
     """Branch after the current one ends at an event (McIntyre-Woodhouse)."""
     w = v0 - cf[CF_S1] * y[1] + y[2]
@@ -1708,7 +1717,7 @@ def rom_next_branch(y, br, v0, law, cf):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def mode_propagator(w2, b, h, out, j):
     """Propagator of z'' + 2 b z' + w2 z = 0 over h (underdamped): out[0:4, j] = [[a, b], [c, d]]."""
     wd = math.sqrt(w2 - b * b)
@@ -1721,7 +1730,7 @@ def mode_propagator(w2, b, h, out, j):
     out[3, j] = e * (co - b / wd * si)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def modes_piece(zm, phi, use_cached, h, l0, l1, force_scale, cf, c2):
     """Advance the string's modes k = 2, 3, ... over h with lambda linear from l0 to l1.
 
@@ -1751,7 +1760,7 @@ def modes_piece(zm, phi, use_cached, h, l0, l1, force_scale, cf, c2):
         zm[1, j] = phi[2, j] * e0 + phi[3, j] * e1 + zpd
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def modes_sample(zm, phi_dt, phi_tmp, kt, kl, nk, dts, cf, c2):
     """Advance the modes over one sample along the knots (kt, kl) of lambda(t)."""
     mu = cf[CF_MU]
@@ -1766,9 +1775,14 @@ def modes_sample(zm, phi_dt, phi_tmp, kt, kl, nk, dts, cf, c2):
             modes_piece(zm, phi_tmp, False, h, kl[q], kl[q + 1], mu, cf, c2)
 
 
-@njit(cache=True)
-def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt, lin, lin_h, out,
-                ev_t, ev_k, ev_lb, ev_la):
+def rom_work_shape(n_modes):
+    """Shape of rom_process's scratch array for ``n_modes`` harmonic modes."""
+    return (35, max(n_modes, 40))
+
+
+@njit(cache=True, _nrt=False)
+def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt, lin, lin_h, work,
+                out, ev_t, ev_k, ev_lb, ev_la):
     """Run the section-5 ROM for ``nsamp`` samples (one block).
 
     Each sample step is split into ``nsub`` substeps, integrated exactly
@@ -1791,20 +1805,22 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     cap = ev_t.shape[0]
     ne = 0
     nm = zm.shape[1]
-    phi_tmp = np.empty((5, nm))
-    Mlin = np.empty((5, 5))
-    Plin = np.empty((5, 5))
-    kt = np.empty(40)
-    kl = np.empty(40)
+    phi_tmp = work[0:5, :nm]                  # scratch (rom_work_shape): no allocation here
+    Mlin = work[5:10, :5]
+    Plin = work[10:15, :5]
+    etmp = work[15:20, :5]
+    eterm = work[30:35, :5]
+    kt = work[20, :40]
+    kl = work[21, :40]
     c2_dt = -1.0
-    k1 = np.empty(3)
-    k2 = np.empty(3)
-    k3 = np.empty(3)
-    k4 = np.empty(3)
-    tmp = np.empty(3)
-    ynew = np.empty(3)
-    f1 = np.empty(3)
-    yh = np.empty(3)
+    k1 = work[22, :3]
+    k2 = work[23, :3]
+    k3 = work[24, :3]
+    k4 = work[25, :3]
+    tmp = work[26, :3]
+    ynew = work[27, :3]
+    f1 = work[28, :3]
+    yh = work[29, :3]
     for s in range(nsamp):
         n = xi_[RI_N]
         changed = n == 0 or controls_changed(ctrl, s, xf, RF_PREV)
@@ -1899,12 +1915,12 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                     if step == hs:
                         if lin_h[q] != hs:
                             rom_matrix(br, cf, Mlin)
-                            expm5(Mlin, hs, lin[q])
+                            expm5(Mlin, hs, lin[q], etmp, eterm)
                             lin_h[q] = hs
                         rom_linear_step(y, v0, lin[q], ynew)
                     else:
                         rom_matrix(br, cf, Mlin)
-                        expm5(Mlin, step, Plin)
+                        expm5(Mlin, step, Plin, etmp, eterm)
                         rom_linear_step(y, v0, Plin, ynew)
                 else:
                     rom_rk4(y, br, v0, law, cf, step, k1, k2, k3, k4, tmp, ynew)
@@ -1936,7 +1952,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                 th = hi
                 if linear:
                     rom_matrix(br, cf, Mlin)
-                    expm5(Mlin, th * step, Plin)
+                    expm5(Mlin, th * step, Plin, etmp, eterm)
                     rom_linear_step(y, v0, Plin, ynew)
                 else:
                     rom_rk4(y, br, v0, law, cf, th * step, k1, k2, k3, k4, tmp, ynew)

@@ -105,6 +105,7 @@ def run_all(seconds: float = 2.0, repeats: int = 3) -> dict:
     configs = {
         "exact": dict(model="exact"),
         "exact_no_bridge_output": dict(model="exact", bridge_output=False),
+        "exact_kirchhoff_carrier": dict(model="exact", params=dict(DEFAULT, Gamma=1.0)),
         "rom": dict(model="rom"),
         "rom_no_harmonics": dict(model="rom", harmonics=0),
     }

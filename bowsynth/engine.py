@@ -120,6 +120,7 @@ class Voice:
             self.xi[K.XI_BRANCH] = K.BRANCH_FREE
             self.xi[K.XI_KB:K.XI_KO + 1] = -1
             self.cells = np.zeros((6, 10))                 # cached cell reconstructions
+            self.work = np.zeros(K.W_SHAPE)                # scratch (loss fit, breakpoints)
             self.cidx = np.full(3, -(1 << 60), dtype=np.int64)
         else:
             if not (isinstance(substeps, int) and 1 <= substeps <= 64):
@@ -138,6 +139,7 @@ class Voice:
             self.phi = np.zeros((5, harmonics))
             self.lin = np.zeros((3, 5, 5))            # cached propagators of the linear phases
             self.lin_h = np.full(3, -1.0)
+            self.work = np.zeros(K.rom_work_shape(harmonics))   # scratch
         self._state_names = [k for k in ("buf", "taps", "cells", "cidx", "y", "cf", "zm", "phi", "lin", "lin_h",
                                            "xf", "xi")
                              if hasattr(self, k)]
@@ -186,12 +188,12 @@ class Voice:
         ev_la = np.zeros(cap)
         if self.model == "exact":
             ne = K.exact_process(ctrl, n, self.law, self.buf, self.taps, self.xf, self.xi,
-                                 self.cells, self.cidx, out, ev_t, ev_k, ev_lb, ev_la, self.mmax,
+                                 self.cells, self.cidx, self.work, out, ev_t, ev_k, ev_lb, ev_la, self.mmax,
                                  self.bridge_output, self.params.Gamma)
         else:
             ne = K.rom_process(ctrl, n, self.law, self.params.Gamma, self.params.eps, self.substeps,
                                self.y, self.xf, self.xi, self.cf, self.zm, self.phi, self.lin,
-                               self.lin_h, out, ev_t, ev_k, ev_lb, ev_la)
+                               self.lin_h, self.work, out, ev_t, ev_k, ev_lb, ev_la)
         if ne < 0:
             self._raise(ne, ctrl)
         if not np.all(np.isfinite(out)):
