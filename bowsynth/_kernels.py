@@ -5,11 +5,11 @@ All kernels are ``@njit(cache=True, _nrt=False)`` without ``fastmath`` (NaN
 checks must survive).  Without numba's reference-counting runtime no array
 can be allocated inside a kernel (scratch arrays come from the caller), and
 passing arrays between kernels costs no atomic reference counts, which took
-40 % of the exact model's time.  Every jitted function of the engine lives in this module, because
-numba's cache does not notice changes in functions of other files (the
-reference solvers and the benchmark baseline keep their own).  Module globals
-read by kernels are true constants only (numba freezes them at compile time);
-everything that can change is passed as an argument.
+40 % of the exact model's time.  Every jitted function of the engine lives
+in this module, because numba's cache does not notice changes in functions
+of other files (the reference solvers and the benchmark baseline keep their
+own).  Module globals read by kernels are true constants only (numba freezes
+them at compile time); everything that can change is passed as an argument.
 
 Conventions shared with :mod:`bowsynth.engine`:
 
@@ -447,8 +447,8 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
     its own path's kernel and a corner reaching the bow from either side is
     rounded by the path it travelled.  The kernel is core taps (band-limited
     Poisson samples for |t| < t_c = min(4 a, T_CORE)) plus a staircase of
-    boxes with real radii, geometric (ratio ~BOX_RATIO) from t_c to the
-    line's delay, whose levels are the kernel's mean over each ring (the
+    boxes with real radii, geometric (ratio ~BOX_RATIO) from t_c to 0.85 of
+    the line's delay, whose levels are the kernel's mean over each ring (the
     1/t^2 tail that the modal damping's |w| law needs at the low harmonics).
     t_c and the radii are fixed in time, not in samples, so a finer step only
     samples the same kernel more finely: results converge under step
@@ -515,7 +515,6 @@ W_A = 0
 W_M = W_A + N_FIT
 W_R, W_WT, W_RHS, W_X, W_BPS = (W_M + MAX_BOXES + 1 + k for k in range(5))
 W_SHAPE = (W_BPS + 1, max(N_FIT, MAX_BOXES + 1, 16))
-PUMP = True
 LOSS_REFIT = 1e-3   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
@@ -986,16 +985,16 @@ def tension_pump(buf, mask, n, db, dn, e):
 def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work):
     """The Kirchhoff-Carrier string of section 5 in the delay model, for step n.
 
-    Uniform tension T = 1 + (Gamma/2) int_0^1 u_x^2 dx (eq. NLS-Kirchhoff-Carrier's
-    T, as in bowsynth.reference.modal_string): with I = int (c u_x)^2 and
+    Uniform tension T = 1 + (Gamma/2) int_0^1 u_x^2 dx (eqs. NLS-u-undamp,
+    StringPDEDamp, as in bowsynth.reference.modal_string): with I = int (c u_x)^2 and
     c^2 = T, T = 1 + Gamma I / (2 T), so T = (1 + sqrt(1 + 2 Gamma I)) / 2.
     The waves travel at sqrt(T - beta^2) (the damped speed of every mode
     at tension T), so the delays become travel times: the travel clock
     sigma advances by sqrt(T - beta^2) / sqrt(1 - beta^2) per sample and each
     line is read where sigma is its path length (in rest samples) behind.
     The gap at tension T is d = mu arccos(beta/c) / (pi sqrt(c^2 - beta^2))
-    (a force mu lambda makes a slope jump mu lambda / T: theory.d_pm with
-    gamma' = mu / c^2), and the bridge force T u_x(0) = 2 c x the arriving
+    (eq. NLS-innerBC: a force mu lambda makes a slope jump mu lambda / T;
+    theory.d_pm with gamma' = mu / c^2), and the bridge force T u_x(0) = 2 c x the arriving
     wave.  The parametric term of a time-varying speed is tension_pump; the
     loss filters keep the rest tension.  Returns False when a delay became
     too short.
@@ -1013,7 +1012,7 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     T = 0.5 * (1.0 + math.sqrt(1.0 + 2.0 * gamma_ * I))
     c = math.sqrt(T)
     c_prev = xf[XF_C] if n > 0 else 1.0
-    if c != c_prev and PUMP:
+    if c != c_prev:
         tension_pump(buf, mask, n, n - xf[XF_PB], n - xf[XF_PN], (c - c_prev) / (c + c_prev))
     wc = math.sqrt(T - beta * beta)
     s_n = travel_clock(buf, n, mask)
