@@ -438,6 +438,39 @@ def line_gain(taps, q, m, nbox, theta):
 
 
 @njit(cache=True, _nrt=False)
+def kernel_is_passive(taps, q, m, nbox):
+    """Whether line q's loss filter (DC gain 1) keeps its gain below 1 at every frequency.
+
+    Each line must be passive by itself: in stick the bow decouples the two
+    lines and each is its own loop.  A non-negative kernel is (its gain is at
+    most its DC gain).  Otherwise the gain is checked on a grid, 16 points
+    per lobe of the widest box up to where the narrowest box has fallen off
+    (8 pi / its radius) and 16 per lobe of the core above (a peak between
+    grid points is then at most ~0.5 % of the kernel's L1 norm higher; the
+    failures this guards against were gains of 1.02 to 13).
+    """
+    level = 0.0
+    positive = True
+    for b in range(nbox - 1, -1, -1):
+        level += taps[T_BOXH + 2 * q, b]
+        positive = positive and level >= 0.0
+    for j in range(2 * m + 1):
+        positive = positive and taps[q, j] + level >= 0.0
+    if positive:
+        return True
+    rlo = taps[T_BOXR + 2 * q, 0] + 0.5
+    rhi = taps[T_BOXR + 2 * q, nbox - 1] + 0.5
+    th_hi = min(math.pi, 8.0 * math.pi / rlo)
+    n1 = min(8192, int(math.ceil(16.0 * rhi * th_hi / math.pi)) + 8)
+    n2 = min(8192, 16 * (m + 1) + 8)
+    for i in range(1, n1 + n2 + 1):
+        th = th_hi * i / n1 if i <= n1 else th_hi + (math.pi - th_hi) * (i - n1) / n2
+        if abs(line_gain(taps, q, m, nbox, th)) > 1.0 + 1e-9:
+            return False
+    return True
+
+
+@njit(cache=True, _nrt=False)
 def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
     """Loss filter of line q (0 bridge, 1 nut): the Poisson kernel of its own path.
 
@@ -459,8 +492,11 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
     while a gain above 1 makes it drift), and the gain at the fundamental
     theta1 is ``target1``.  Truncating the tail at the delay leaves both a
     hair off; the kernel is rescaled and its widest box adjusted (a 2x2
-    solve).  Without room for boxes the core alone is scaled to DC gain 1.
-    Returns the gain at theta1, or -1.0 when the delay is too short.
+    solve).  Each line must stay passive (kernel_is_passive): on a short line
+    with heavy damping the correction would break that (gains up to 3.5 were
+    found); then the Poisson staircase, which is non-negative and so has gain
+    <= 1 everywhere, is only scaled to DC gain 1, as is a core without room
+    for boxes.  Returns the gain at theta1, or -1.0 when the delay is too short.
     """
     reach = min(0.85 * delay, math.floor(delay) - 6.0)   # fixed in time where the delay allows
     r0 = max(min(4.0 * a, T_CORE / dt), 2.5)          # core edge, samples
@@ -486,10 +522,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
     for j in range(-mc, mc + 1):
         taps[q, j + mc] = poisson_bl(a, j) - first
     h0 = line_gain(taps, q, mc, nbox, 0.0)
-    if nbox == 0:
-        for j in range(2 * mc + 1):
-            taps[q, j] /= h0
-    else:
+    if nbox > 0:
         # alpha * kernel + delta * widest box: DC gain 1, gain target1 at theta1
         h1 = line_gain(taps, q, mc, nbox, theta1)
         g0 = box_gain(taps[rrow, nbox - 1], 0.0)
@@ -497,11 +530,27 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
         det = h0 * g1 - h1 * g0
         alpha = (g1 - target1 * g0) / det
         delta = (h0 * target1 - h1) / det
+        if 0.5 < alpha < 2.0:                    # a small correction, or none
+            for j in range(2 * mc + 1):
+                taps[q, j] *= alpha
+            for b in range(nbox):
+                taps[hrow, b] *= alpha
+            taps[hrow, nbox - 1] += delta
+            if kernel_is_passive(taps, q, mc, nbox):
+                h0 = 1.0
+            else:
+                # a short line: the correction would make the gain exceed 1 at some
+                # frequency; keep the Poisson staircase (non-negative, DC 1 only)
+                taps[hrow, nbox - 1] -= delta
+                for j in range(2 * mc + 1):
+                    taps[q, j] /= alpha
+                for b in range(nbox):
+                    taps[hrow, b] /= alpha
+    if h0 != 1.0:
         for j in range(2 * mc + 1):
-            taps[q, j] *= alpha
+            taps[q, j] /= h0
         for b in range(nbox):
-            taps[hrow, b] *= alpha
-        taps[hrow, nbox - 1] += delta
+            taps[hrow, b] /= h0
     xi_[XI_MB + q] = mc
     xi_[XI_NBOXB + q] = nbox
     xi_[XI_REACHB + q] = int(math.ceil(taps[rrow, nbox - 1])) + 1 if nbox > 0 else mc
@@ -531,13 +580,15 @@ def fit_round_trip(a, theta1, taps, xi_, work):
     corrections (DC and the fundamental weighted 100x, so they stay exact to
     ~1e-6, then DC exactly) with a small Tikhonov term toward the Poisson
     staircase.  Harmonics beyond N_FIT keep the Poisson core's own gains.
+    Returns False when the fitted filter is not passive (kernel_is_passive;
+    the caller then keeps the line's own kernel).
     """
     mb = xi_[XI_MB]
     nbb = xi_[XI_NBOXB]
     mn = xi_[XI_MN]
     nb = xi_[XI_NBOXN]
     if nb == 0:
-        return
+        return True
     nu = nb + 1
     kf = N_FIT
     if kf * theta1 > 0.9 * math.pi:
@@ -607,6 +658,7 @@ def fit_round_trip(a, theta1, taps, xi_, work):
     # the DC gain exactly 1 (see line_loss): the widest box takes the last ~1e-6
     h0 = line_gain(taps, 1, mn, nb, 0.0)
     taps[T_BOXH + 2, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2, nb - 1], 0.0)
+    return abs(x[0]) < 0.5 and kernel_is_passive(taps, 1, mn, nb)
 
 
 @njit(cache=True, _nrt=False)
@@ -707,9 +759,10 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
         aN = beta * dn / om
         hB = line_loss(aB, db, theta1, math.exp(-aB * theta1), dt, mmax, taps, 0, xi_)
         if hB > 0.0:
-            hN = line_loss(aN, dn, theta1, math.exp(-(aB + aN) * theta1) / hB, dt, mmax, taps, 1, xi_)
-            if hN > 0.0:
-                fit_round_trip(aB + aN, theta1, taps, xi_, work)
+            tN = math.exp(-(aB + aN) * theta1) / hB
+            hN = line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
+            if hN > 0.0 and not fit_round_trip(aB + aN, theta1, taps, xi_, work):
+                line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
 
 
 @njit(cache=True, _nrt=False)

@@ -144,6 +144,43 @@ def test_exact_loss_filters_give_the_modal_damping(beta, fs):
         assert abs(ratio - 1.0) < (1e-6 if k == 1 else 0.03), (k, ratio)
 
 
+def _line_kernel(taps, q, m, nbox):
+    """Line q's loss kernel written out cell by cell (core taps plus boxes of real half-width)."""
+    reach = int(np.ceil(taps[K.T_BOXR + 2 * q, nbox - 1])) + 1 if nbox else m
+    k = np.zeros(2 * reach + 1)
+    k[reach - m: reach + m + 1] += taps[q, :2 * m + 1]
+    for b in range(nbox):
+        rr, h = taps[K.T_BOXR + 2 * q, b], taps[K.T_BOXH + 2 * q, b]
+        r = int(rr)
+        k[reach - r: reach + r + 1] += h
+        k[[reach - r - 1, reach + r + 1]] += h * (rr - r)
+    return k
+
+
+@pytest.mark.parametrize("dt", [0.002, 0.01])
+def test_exact_loss_filters_are_passive(dt):
+    # each line is its own loop while the bow sticks, so each must have gain <= 1 at every
+    # frequency (a short, heavily damped line once got gains up to 13 from the corrections
+    # and the note grew without bound); checked by an FFT of the written-out kernel
+    for beta in (0.0005, 0.01, 0.05, 0.3, 0.9):
+        for xi in (0.03, 0.1, 0.2, 0.5):
+            if 2 * xi / (np.sqrt(1 - beta ** 2) * dt) < 12:
+                continue
+            v = Voice("exact", dict(mu=0.8, v0=0.1, xi=xi, beta=beta, friction=HYP), dt=dt)
+            v.process(1)
+            for q in (0, 1):
+                k = _line_kernel(v.taps, q, v.xi[K.XI_MB + q], v.xi[K.XI_NBOXB + q])
+                H = np.abs(np.fft.rfft(k, 64 * k.size))
+                assert abs(k.sum() - 1.0) < 1e-12
+                assert H.max() <= 1.0 + 1e-9, (beta, xi, q, H.max())
+
+
+def test_exact_short_heavily_damped_line_stays_bounded():
+    # xi = 0.1 at dt = 0.01: a 21-sample bridge line with beta = 0.05 (the case that blew up)
+    r = simulate("exact", dict(mu=0.8, v0=0.1, xi=0.1, beta=0.05), 40.0, dt=0.01)
+    assert np.max(np.abs(r.signals["bridge_force"])) < 1.0       # measured 0.76
+
+
 @pytest.mark.parametrize("model", ["exact", "rom"])
 def test_coulomb_with_damping_ends_in_steady_sliding(model):
     # DESIGN.md section 3: with static = kinetic friction the bow cannot inject energy
