@@ -564,7 +564,7 @@ W_A = 0
 W_M = W_A + N_FIT
 W_R, W_WT, W_RHS, W_X, W_BPS = (W_M + MAX_BOXES + 1 + k for k in range(5))
 W_SHAPE = (W_BPS + 1, max(N_FIT, MAX_BOXES + 1, 16))
-LOSS_REFIT = 1e-3   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
+LOSS_REFIT = 1e-2   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
 @njit(cache=True, _nrt=False)
@@ -710,8 +710,10 @@ def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
     The filters depend on beta, xi and dt only through smooth path lengths,
     so a vibrato or a slow bow-position change refits them when one of beta,
     xi, 1 - xi or dt has moved by LOSS_REFIT (relative) since the last fit,
-    not every sample (the kernels then differ from exact by ~1e-3 of their
-    width; delays, d and the friction folds are exact every sample).  A
+    not every sample (a refit costs 50 us, or ms when the passivity check
+    needs its grid; the kernels then differ by up to 1 % of their width, the
+    loss per round trip by 1 % of itself; delays, d and the friction folds
+    are exact every sample).  A
     delay that became too short for the current kernel's look-ahead, or a
     change to or from beta = 0, always refits.
     """
