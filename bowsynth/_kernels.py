@@ -948,6 +948,14 @@ def read_position(buf, mask, n, target, p_prev):
 
 
 @njit(cache=True, _nrt=False)
+def mirror_value(buf, row, k, ph, mask):
+    """Line ``row`` between the centres of cells k and k + 1 (fraction ph); 0 before the start."""
+    x0 = buf[row, k & mask] if k >= 0 else 0.0
+    x1 = buf[row, (k + 1) & mask] if k + 1 >= 0 else 0.0
+    return x0 + ph * (x1 - x0)
+
+
+@njit(cache=True, _nrt=False)
 def tension_integral(buf, mask, n, xi, db, dn, alpha):
     """I = int_0^1 (c u_x)^2 dx of the delay model's string at the start of step n.
 
@@ -989,11 +997,8 @@ def tension_integral(buf, mask, n, xi, db, dn, alpha):
             a_ = n - 1 - i
             if a_ < 0:
                 break
-            k = k0 + i
-            x0 = buf[row, k & mask] if k >= 0 else 0.0
-            x1 = buf[row, (k + 1) & mask] if k + 1 >= 0 else 0.0
             sm = (2.0 * mean + (buf[row, a_ & mask] - mean) * ga
-                  + (x0 + ph * (x1 - x0) - mean) * (e_path / ga))
+                  + (mirror_value(buf, row, k0 + i, ph, mask) - mean) * (e_path / ga))
             side += (1.0 if i < D else delay - D) * sm * sm
             ga *= r
         acc += 0.5 * side * ds
@@ -1026,10 +1031,7 @@ def tension_pump(buf, mask, n, db, dn, e):
             a_ = n - 1 - i
             if a_ < 0:
                 break
-            k = k0 + i
-            x0 = buf[row, k & mask] if k >= 0 else 0.0
-            x1 = buf[row, (k + 1) & mask] if k + 1 >= 0 else 0.0
-            buf[row, a_ & mask] += e * (buf[row, a_ & mask] + x0 + ph * (x1 - x0))
+            buf[row, a_ & mask] += e * (buf[row, a_ & mask] + mirror_value(buf, row, k0 + i, ph, mask))
             lo = a_
         srow = L_SB + q
         for k in range(lo, n):
