@@ -47,8 +47,8 @@ at x = 0 and the bow at x = xi L::
     beta  = 1 / (2 Q)               damping ratio of every mode
     Gamma = EA / T0                 Kirchhoff-Carrier stiffness (used by rom; the exact
                                     model plays instrument presets as the linear string:
-                                    at their amplitudes the tension's pitch rise is ~0.1
-                                    cent and costs 3.5x the time)
+                                    at their amplitudes the tension's pitch rise is small,
+                                    0.13 cent for the default preset, and costs 6x the time)
     xi    = bow-bridge distance / L
     ratio = mu_d / mu_s
     vc    = v_c / c                 (dimensionless characteristic slip velocity)
