@@ -735,6 +735,18 @@ def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
 
 
 @njit(cache=True, _nrt=False)
+def truncated_loss(beta, om, dt, delay, mmax, theta1, taps, q, xi_):
+    """Line q's loss as the Poisson kernel truncated to |j| <= ~6a (poisson_taps): the
+    bridge-output read, and the lines without damping (then the identity)."""
+    a = beta * delay / om
+    m = 0
+    if a > 0.0:
+        m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)), int(math.floor(delay)) - 4)
+    poisson_taps(a, m, theta1, taps[q])
+    xi_[XI_MB + q] = m
+
+
+@njit(cache=True, _nrt=False)
 def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     """Fit the loss filters of the bridge, nut and bridge-output lines (delays in samples).
 
@@ -744,27 +756,26 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     damping every filter is the identity.
     """
     theta1 = math.pi * om * dt
-    for q in range(3):
-        delay = db if q == 0 else (dn if q == 1 else do)
-        a = beta * delay / om
-        m = 0
-        if a > 0.0:
-            m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)), int(math.floor(delay)) - 4)
-        poisson_taps(a, m, theta1, taps[q])
-        xi_[XI_MB + q] = m
-    xi_[XI_NBOXB] = 0
-    xi_[XI_NBOXN] = 0
-    xi_[XI_REACHB] = xi_[XI_MB]
-    xi_[XI_REACHN] = xi_[XI_MN]
+    truncated_loss(beta, om, dt, do, mmax, theta1, taps, 2, xi_)     # bridge output
+    ok = False
     if beta > 0.0:
         aB = beta * db / om
         aN = beta * dn / om
         hB = line_loss(aB, db, theta1, math.exp(-aB * theta1), dt, mmax, taps, 0, xi_)
-        if hB > 0.0:
-            tN = math.exp(-(aB + aN) * theta1) / hB
-            hN = line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
-            if hN > 0.0 and not fit_round_trip(aB + aN, theta1, taps, xi_, work):
-                line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
+        # the nut line makes the round trip's fundamental exact (unless the bridge
+        # line's gain there is not positive: a kernel wider than the period allows)
+        tN = math.exp(-(aB + aN) * theta1) / hB if hB > 0.0 else math.exp(-aN * theta1)
+        hN = line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
+        ok = hB != -1.0 and hN != -1.0
+        if hB > 0.0 and hN > 0.0 and not fit_round_trip(aB + aN, theta1, taps, xi_, work):
+            line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
+    if not ok:                                   # no damping (identity), or no room for line_loss
+        xi_[XI_NBOXB] = 0
+        xi_[XI_NBOXN] = 0
+        truncated_loss(beta, om, dt, db, mmax, theta1, taps, 0, xi_)
+        truncated_loss(beta, om, dt, dn, mmax, theta1, taps, 1, xi_)
+        xi_[XI_REACHB] = xi_[XI_MB]
+        xi_[XI_REACHN] = xi_[XI_MN]
 
 
 @njit(cache=True, _nrt=False)
@@ -1104,6 +1115,18 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
 
 
 @njit(cache=True, _nrt=False)
+def end_step(buf, xf, xi_, n, mask, out_b, out_n, t_next):
+    """Close step n: the outgoing cells (step means towards the bridge and the nut),
+    their running sums, the sample count and the time."""
+    buf[L_XB, n & mask] = out_b
+    buf[L_XN, n & mask] = out_n
+    buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + out_b
+    buf[L_SN, (n + 1) & mask] = buf[L_SN, n & mask] + out_n
+    xi_[XI_N] = n + 1
+    xf[XF_T] = t_next
+
+
+@njit(cache=True, _nrt=False)
 def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, ev_t, ev_k, ev_lb,
                   ev_la, mmax, bridge, gamma_):
     """Run the exact delay model for ``nsamp`` samples (one block).
@@ -1222,12 +1245,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
                     if bridge:
                         out[2, s] = 2.0 * cfac * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask,
                                                               cells, cidx)
-                    buf[L_XB, n & mask] = -mn + d * lam_int
-                    buf[L_XN, n & mask] = -mb + d * lam_int
-                    buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + buf[L_XB, n & mask]
-                    buf[L_SN, (n + 1) & mask] = buf[L_SN, n & mask] + buf[L_XN, n & mask]
-                    xi_[XI_N] = n + 1
-                    xf[XF_T] = t0 + dts
+                    end_step(buf, xf, xi_, n, mask, -mn + d * lam_int, -mb + d * lam_int, t0 + dts)
                     continue
         bps[nbp] = 1.0
         nbp += 1
@@ -1335,12 +1353,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
                 out[2, s] = 2.0 * exact_value(buf, taps, xi_, 2, n - xf[XF_DO], n, mask)
             else:
                 out[2, s] = 2.0 * cfac * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask, cells, cidx)
-        buf[L_XB, n & mask] = -mn + d * lam_int
-        buf[L_XN, n & mask] = -mb + d * lam_int
-        buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + buf[L_XB, n & mask]
-        buf[L_SN, (n + 1) & mask] = buf[L_SN, n & mask] + buf[L_XN, n & mask]
-        xi_[XI_N] = n + 1
-        xf[XF_T] = t0 + dts
+        end_step(buf, xf, xi_, n, mask, -mn + d * lam_int, -mb + d * lam_int, t0 + dts)
     return ne
 
 

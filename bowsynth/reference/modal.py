@@ -337,6 +337,19 @@ def modal_string(mu, v0, xi, *, beta=0.0, Gamma=0.0, friction="coulomb", n_modes
         w_prev = w
         return h, vfree + G * lam
 
+    def record(n, v, h, bridge, T):
+        """Store the outputs at the end of step n; stop on a non-finite state."""
+        nonlocal j
+        out_t[j] = (n + 1) * dt
+        out_v[j] = v
+        out_lam[j] = lam
+        out_h[j] = h
+        out_bridge[j] = bridge
+        out_T[j] = T
+        j += 1
+        if not (math.isfinite(v) and math.isfinite(lam)):
+            raise ParameterError(f"modal_string became non-finite at t = {(n + 1) * dt:.6g}; reduce dt")
+
     if Gamma == 0.0:
         # complex modal amplitudes z = qdot + (alpha + i Omega) q obey z' = (-alpha + i Omega) z + f
         al = beta * om
@@ -365,15 +378,7 @@ def modal_string(mu, v0, xi, *, beta=0.0, Gamma=0.0, friction="coulomb", n_modes
             if n == 0:
                 out_lam[0] = lam
             if (n + 1) % output_every == 0:
-                out_t[j] = (n + 1) * dt
-                out_v[j] = v
-                out_lam[j] = lam
-                out_h[j] = h
-                out_bridge[j] = float(np.dot(bw, zv))
-                out_T[j] = 1.0
-                j += 1
-                if not (math.isfinite(v) and math.isfinite(lam)):
-                    raise ParameterError(f"modal_string became non-finite at t = {(n + 1) * dt:.6g}; reduce dt")
+                record(n, v, h, float(np.dot(bw, zv)), 1.0)
         q = z.imag / Om
         p = z.real - al * q
     else:
@@ -385,15 +390,7 @@ def modal_string(mu, v0, xi, *, beta=0.0, Gamma=0.0, friction="coulomb", n_modes
             if n == 0:
                 out_lam[0] = lam
             if (n + 1) % output_every == 0:
-                out_t[j] = (n + 1) * dt
-                out_v[j] = v
-                out_lam[j] = lam
-                out_h[j] = h
-                out_bridge[j] = bridge
-                out_T[j] = T_out
-                j += 1
-                if not (math.isfinite(v) and math.isfinite(lam)):
-                    raise ParameterError(f"modal_string became non-finite at t = {(n + 1) * dt:.6g}; reduce dt")
+                record(n, v, h, bridge, T_out)
     sig = {
         "contact_velocity": out_v,
         "friction": out_lam,
