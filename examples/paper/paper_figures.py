@@ -33,7 +33,8 @@ from bowsynth.reference import waveguide_exact
 XI = math.sqrt(2.0) / 2.0          # xi* of every figure of section 5
 MU = 1.0
 BETA = 0.1
-V0_NLS = 0.5                       # bow speed of NLS-Crit-Phase / NLS-ConcSim (not stated in the paper)
+V0_NLS = 0.2                       # bow speed of NLS-Crit-Phase / NLS-ConcSim (not stated in the paper)
+C_STARTS = ((-0.2, -0.9), (-0.05, -0.6), (0.15, 0.3))   # extra starts (y1, lambda) on Sigma, NLS-ConcSim (c)
 V0_LIN = 0.2                       # bow speed of the section-2 example (not stated in the paper)
 DPI = 100
 PI = math.pi
@@ -253,7 +254,8 @@ def refine_delta_roots(s0, y1, lam, *, mu=MU, Gamma=20.0, beta=BETA, xi=XI, iter
         h = 1e-6 * np.maximum(np.abs(s), 1.0)
         f = T.char_function(s, y1, lam, **kw)
         df = (T.char_function(s + h, y1, lam, **kw) - T.char_function(s - h, y1, lam, **kw)) / (2 * h)
-        step = f / df
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where((df != 0) & np.isfinite(df), f / df, 0.0)
         s = s - step
         if np.all(np.abs(step) < 1e-13 * np.maximum(np.abs(s), 1.0)):
             break
@@ -269,7 +271,7 @@ def nls_roots_data(Gamma, *, y1=1.0, lam=1.0, N=80, kmax=12):
     ev = ev[np.abs(ev) > 1e-9 * PI * math.sqrt(c2)]          # drop the tangent bundle's zeros
     ev = ev[np.abs(ev.imag) < lim]
     pen = layer_pencil_roots(y1, lam, N, beta=BETA, **kw)
-    pen = pen[np.abs(pen.imag) < lim]
+    pen = pen[np.abs(pen) < lim]                      # also drops the pencil's spurious huge eigenvalue
     roots, resid = refine_delta_roots(pen, y1, lam, beta=BETA, **kw)
     real = T.rightmost_root(y1, lam, beta=BETA, **kw)
     cp = printed_c2(y1, lam, **kw)
@@ -296,7 +298,7 @@ def fig_roots(out_dir, *, N=80):
         ax.axvline(0, color="k", lw=0.5)
         ax.set(xlabel="Re s", ylabel="Im s",
                title=f"NLS-roots: Γ = {G:g} (c² = {d['c2']:.3f})")
-        ax.legend(fontsize=8, loc="upper left")
+        ax.legend(fontsize=8, loc="center left")
         ax.grid(alpha=0.3)
         order = np.argsort(np.abs(d["roots"]))
         res[f"Gamma={G:g}"] = {
@@ -428,6 +430,8 @@ def fig_crit_phase(out_dir, *, v0=V0_NLS, n_seed=14):
         if f(-1) * f(1) < 0:
             L = optimize.brentq(f, -1, 1)
             lam_u.append((float(y1), float(L)))
+            ax.annotate("", (y1 + 0.004, optimize.brentq(lambda M: nls.G(y1 + 0.004, y2s, M), -1, 1)), (y1, L),
+                        arrowprops=dict(arrowstyle="->", color="tab:green", lw=2))
             for lam in (-1, 1):
                 ax.plot([y1, y1], [lam, L], "--", color="tab:red", lw=1)
     ax.plot([], [], color="tab:green", lw=2.5, label="stick: G = 0 (Utkin)")
@@ -475,10 +479,12 @@ def fig_crit_phase(out_dir, *, v0=V0_NLS, n_seed=14):
                             arrowprops=dict(arrowstyle="->", color="tab:red" if d2[m] > 0 else "tab:orange"))
             # crossings of D2y2* = 0 inside the box (lambda != 0 branch: Y = 0)
             for i in np.nonzero(np.diff(np.sign(d2)) != 0)[0]:
-                if abs(lam[i]) < 0.02 or abs(lam[i]) > 0.98:
+                if abs(lam[i]) > 0.98:
                     continue
                 falling = (d2[i + 1] < d2[i]) == (direction > 0)     # in rescaled forward time
                 (crosses if falling else circles).append((float(y1[i]), float(lam[i])))
+    crosses = sorted({(round(a, 2), round(b, 2)) for a, b in crosses})
+    circles = sorted({(round(a, 2), round(b, 2)) for a, b in circles})
     if crosses:
         bx.plot(*np.array(crosses).T, "kx", ms=7)
     if circles:
@@ -583,7 +589,9 @@ def _shade_sigma(ax, nls, ylo, yhi, v0, node=True):
     dm = T.d_minus(YY, LL, beta=BETA, **kw)
     Gc = T.c2(YY, LL, **kw) * (PI2 * YY - 2 * T.gamma(LL, **kw) * nls.s1) + 2 * BETA * PI * v0 / nls.s1
     ax.contourf(YY, LL, (dm > 0).astype(float), [0.5, 1.5], colors=["0.85"])
-    ax.contour(YY, LL, dm, [0], colors="k", linewidths=1.2)
+    # d- = 0: lambda = 0 and Y = y1 - 2 gamma s1/pi^2 = 0
+    ax.axhline(0.0, color="k", lw=1.2)
+    ax.plot(2 * T.gamma(lgrid, **kw) * nls.s1 / PI2, lgrid, color="k", lw=1.2)
     ax.contour(YY, LL, Gc, [0], colors="tab:green", linewidths=2.5)
     ax.set(xlim=(ylo, yhi), ylim=(-1.05, 1.05), xlabel="ȳ1", ylabel="λ")
 
@@ -606,8 +614,12 @@ def fig_conc_sim(out_dir, *, v0=V0_NLS, n_seed=10, t_c=12.0, t_d=6.0):
     ax = fig.add_subplot(2, 2, 1)
     _shade_sigma(ax, nls, ylo, yhi, v0)
     kmax = 0.0
-    for y0 in np.linspace(ylo + 0.01, yhi - 0.01, n_seed):
-        for l0 in (0.99, -0.99):
+    seeds = [(y0, l0) for y0 in np.linspace(ylo + 0.01, yhi - 0.01, n_seed) for l0 in (0.99, 0.5, -0.5, -0.99)]
+    for l0 in (-0.8, -0.4, 0.4, 0.8):             # between the green nullcline and the line Y = 0
+        yg = optimize.brentq(lambda y: nls.G(y, v0 / nls.s1, l0), ylo, yhi)
+        seeds.append((0.5 * (yg + 2 * nls.gamma(l0) * nls.s1 / PI2), l0))
+    for y0, l0 in seeds:
+        if True:
             t, z = sigma_trajectory(nls, v0, 1e-7, y0, l0, 2.0)
             ax.plot(z[0], z[3], color="tab:blue", lw=0.8)
             ax.plot(z[0][:1], z[3][:1], ".", color="tab:blue", ms=3)
@@ -616,11 +628,11 @@ def fig_conc_sim(out_dir, *, v0=V0_NLS, n_seed=10, t_c=12.0, t_d=6.0):
     res["a_max_abs_kappa"] = kmax
     # (b) near the node
     bx = fig.add_subplot(2, 2, 2)
-    w = 0.03
+    w = 0.02
     _shade_sigma(bx, nls, y_node - w, y_node + w, v0)
-    bx.set_ylim(-0.3, 0.3)
-    for y0 in np.linspace(y_node - w, y_node + w, 7):
-        for l0 in (-0.25, 0.25):
+    bx.set_ylim(-0.2, 0.2)
+    for y0 in np.linspace(y_node - w, y_node + w, 9):
+        for l0 in (-0.15, -0.05, 0.05, 0.15):
             t, z = sigma_trajectory(nls, v0, 1e-7, y0, l0, 1.0)
             bx.plot(z[0], z[3], color="tab:blue", lw=0.8)
             bx.plot(z[0][:1], z[3][:1], ".", color="tab:blue", ms=3)
@@ -629,14 +641,17 @@ def fig_conc_sim(out_dir, *, v0=V0_NLS, n_seed=10, t_c=12.0, t_d=6.0):
     # (c) eps = 1, from rest
     cx = fig.add_subplot(2, 2, 3)
     _shade_sigma(cx, nls, ylo, yhi, v0)
-    t, z, m = rom_trajectory(nls, v0, 1.0, [0, 0, 0, 1.0], 1, t_c)
-    cx.plot(z[0], z[3], color="tab:blue", lw=1, label="ROM, corrected (s1 restored)")
-    tp, zp, mp = rom_trajectory(nls, v0, 1.0, [0, 0, 0, 1.0], 1, t_c, printed=True)
-    cx.plot(zp[0], zp[3], "--", color="tab:red", lw=1, label="ROM as printed (no s1)")
+    starts = [([0, 0, 0, 1.0], 1)] + [([y0, v0 / nls.s1, 0.0, l0], 0) for y0, l0 in C_STARTS]
+    for i, (z0, m0) in enumerate(starts):
+        t, z, m = rom_trajectory(nls, v0, 1.0, z0, m0, t_c)
+        tp, zp, mp = rom_trajectory(nls, v0, 1.0, z0, m0, t_c, printed=True)
+        cx.plot(z[0], z[3], color="tab:blue", lw=1, label="ROM, corrected (s1 restored)" if i == 0 else None)
+        cx.plot(zp[0], zp[3], "--", color="tab:red", lw=1, label="ROM as printed (no s1)" if i == 0 else None)
+        cx.plot(z0[0], z0[3], "o", color="tab:blue", ms=4)
+        if i == 0:
+            stick_c, stick_p = _stick_intervals(t, m), _stick_intervals(tp, mp)
     cx.legend(fontsize=7, loc="lower right")
-    cx.set_title("(c) ε = 1, from rest (stick and slip)")
-    stick_c = _stick_intervals(t, m)
-    stick_p = _stick_intervals(tp, mp)
+    cx.set_title("(c) ε = 1: from rest and from three points of Σ")
     res["c_stick_intervals"] = stick_c[:6]
     res["c_stick_intervals_printed"] = stick_p[:6]
     # (d) eps = 1e-4, 3-D
