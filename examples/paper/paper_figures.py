@@ -35,7 +35,7 @@ MU = 1.0
 BETA = 0.1
 V0_NLS = 0.2                       # bow speed of NLS-Crit-Phase / NLS-ConcSim (not stated in the paper)
 C_STARTS = ((-0.2, -0.9), (-0.05, -0.6), (0.15, 0.3))   # extra starts (y1, lambda) on Sigma, NLS-ConcSim (c)
-V0_LIN = 0.2                       # bow speed of the section-2 example (not stated in the paper)
+V0_LIN = 0.1                       # bow speed of the section-2 example (not stated in the paper)
 DPI = 100
 PI = math.pi
 PI2 = PI * PI
@@ -754,8 +754,8 @@ def fig_trivial_fil(out_dir, *, v0=V0_LIN, xi=XI):
     yr = np.array([-2.5 * ys, 2.5 * ys])
     Yp, Lp = np.meshgrid(yr, [-1, 1])
     ax.plot_surface(Yp, Lp, np.full_like(Yp, v0), color="tab:red", alpha=0.15)
-    starts = [(0.0, 0.0, 1.0), (-0.5 * ys, 0.0, 1.0), (-1.8 * ys, 0.0, 1.0), (0.0, 2.0 * v0, -1.0),
-              (-1.5 * ys, 1.5 * v0, -1.0), (ys, 0.5 * v0, 1.0)]
+    starts = [(0.0, 0.0, 1.0), (-0.5 * ys, -2 * v0, 1.0), (-1.8 * ys, 0.0, 1.0), (0.0, 3.0 * v0, -1.0),
+              (-1.5 * ys, 2.5 * v0, -1.0), (ys, 0.5 * v0, 1.0)]
     n_stick = 0
     for y0, yd0, l0 in starts:
         for kind, t, y, yd, lam in skeleton_linear(y0, yd0, l0, 4.0, v0=v0, xi=xi):
@@ -767,6 +767,7 @@ def fig_trivial_fil(out_dir, *, v0=V0_LIN, xi=XI):
             else:
                 ax.plot(y, lam, yd, color="tab:blue", lw=0.9)
     ax.quiver(0, 0, v0, ys * 0.3, 0.3, 0, color="tab:green", arrow_length_ratio=0.4)
+    ax.view_init(elev=22, azim=-65)
     ax.set(xlabel="y", ylabel="λ", zlabel="ẏ",
            title=f"Trivial Fil Phase: skeleton model (ξ* = √2/2, v0 = {v0:g}, y* = {ys:.4f})")
     fig.tight_layout()
