@@ -569,6 +569,27 @@ def rom_trajectory(nls: NLS, v0, eps, z0, mode0, t_end, *, max_events=400, print
     return np.concatenate(ts), np.concatenate(zs, axis=1), np.concatenate(ms)
 
 
+def rest_start(nls: NLS, v0):
+    r"""The ROM's state just after the bow starts at v0 on the string at rest (ybar = kappa = 0, lambda = 0).
+
+    lambda jumps at fixed slow state; the jump moves ybar2 by D2y2* dlambda and kappa by
+    -d+ dlambda (section 5, "Equivalent reduced order model"), so hbar falls by
+    int_0^lambda d± and the string sticks at the lambda0 with int_0^lambda0 d± = v0,
+    if lambda0 <= 1 (else it slips with lambda = 1 at the end of the jump).
+    Returns (z0, mode0).
+    """
+    def dpm(lam):
+        return nls.coefs(0.0, lam)[2]
+
+    def gap(lam):
+        return integrate.quad(dpm, 0.0, lam, epsabs=1e-14)[0]
+    lam0 = 1.0 if gap(1.0) <= v0 else optimize.brentq(lambda L: gap(L) - v0, 0.0, 1.0, xtol=1e-15)
+    kw = dict(mu=nls.mu, Gamma=nls.Gamma, beta=nls.beta, xi=nls.xi)
+    y2 = T.y2_star(0.0, lam0, **kw)
+    kap = -integrate.quad(lambda L: nls.coefs(0.0, L)[3], 0.0, lam0, epsabs=1e-14)[0]
+    return [0.0, y2, kap, lam0], (0 if lam0 < 1.0 else 1)
+
+
 def sigma_trajectory(nls: NLS, v0, eps, y1, lam, t_end, *, kappa=0.0):
     """Stick dynamics on Sigma_eps from (y1, kappa, lambda) until |lambda| = 1."""
     z0 = [y1, (v0 + kappa) / nls.s1, kappa, lam]
@@ -619,11 +640,10 @@ def fig_conc_sim(out_dir, *, v0=V0_NLS, n_seed=10, t_c=12.0, t_d=6.0):
         yg = optimize.brentq(lambda y: nls.G(y, v0 / nls.s1, l0), ylo, yhi)
         seeds.append((0.5 * (yg + 2 * nls.gamma(l0) * nls.s1 / PI2), l0))
     for y0, l0 in seeds:
-        if True:
-            t, z = sigma_trajectory(nls, v0, 1e-7, y0, l0, 2.0)
-            ax.plot(z[0], z[3], color="tab:blue", lw=0.8)
-            ax.plot(z[0][:1], z[3][:1], ".", color="tab:blue", ms=3)
-            kmax = max(kmax, float(np.max(np.abs(z[2]))))
+        t, z = sigma_trajectory(nls, v0, 1e-7, y0, l0, 2.0)
+        ax.plot(z[0], z[3], color="tab:blue", lw=0.8)
+        ax.plot(z[0][:1], z[3][:1], ".", color="tab:blue", ms=3)
+        kmax = max(kmax, float(np.max(np.abs(z[2]))))
     ax.set_title("NLS-ConcSim (a): Σ, ε = 1e-7")
     res["a_max_abs_kappa"] = kmax
     # (b) near the node
@@ -641,7 +661,7 @@ def fig_conc_sim(out_dir, *, v0=V0_NLS, n_seed=10, t_c=12.0, t_d=6.0):
     # (c) eps = 1, from rest
     cx = fig.add_subplot(2, 2, 3)
     _shade_sigma(cx, nls, ylo, yhi, v0)
-    starts = [([0, 0, 0, 1.0], 1)] + [([y0, v0 / nls.s1, 0.0, l0], 0) for y0, l0 in C_STARTS]
+    starts = [rest_start(nls, v0)] + [([y0, v0 / nls.s1, 0.0, l0], 0) for y0, l0 in C_STARTS]
     for i, (z0, m0) in enumerate(starts):
         t, z, m = rom_trajectory(nls, v0, 1.0, z0, m0, t_c)
         tp, zp, mp = rom_trajectory(nls, v0, 1.0, z0, m0, t_c, printed=True)
@@ -656,7 +676,8 @@ def fig_conc_sim(out_dir, *, v0=V0_NLS, n_seed=10, t_c=12.0, t_d=6.0):
     res["c_stick_intervals_printed"] = stick_p[:6]
     # (d) eps = 1e-4, 3-D
     dx = fig.add_subplot(2, 2, 4, projection="3d")
-    t4, z4, m4 = rom_trajectory(nls, v0, 1e-4, [0, 0, 0, 1.0], 1, t_d, max_step=0.002)
+    z0, m0 = rest_start(nls, v0)
+    t4, z4, m4 = rom_trajectory(nls, v0, 1e-4, z0, m0, t_d, max_step=0.002)
     for mode, col in ((0, "tab:blue"), (1, "tab:purple"), (-1, "tab:purple")):
         sel = np.where(m4 == mode, 1.0, np.nan)
         dx.plot(z4[0] * sel, z4[3] * sel, z4[2] * sel, color=col, lw=0.8)
