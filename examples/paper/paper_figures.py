@@ -53,6 +53,10 @@ def _save(fig, out_dir, name):
     path = os.path.join(out_dir, f"{name}.png")
     fig.savefig(path, dpi=DPI)
     _plt().close(fig)
+    from PIL import Image            # matplotlib's own dependency: a 256-colour palette keeps the PNGs small
+    with Image.open(path) as im:
+        small = im.convert("RGB").quantize(256)
+    small.save(path, optimize=True)
     return path
 
 
@@ -482,9 +486,11 @@ def fig_crit_phase(out_dir, *, v0=V0_NLS, n_seed=14):
                 if abs(lam[i]) > 0.98:
                     continue
                 falling = (d2[i + 1] < d2[i]) == (direction > 0)     # in rescaled forward time
-                (crosses if falling else circles).append((float(y1[i]), float(lam[i])))
-    crosses = sorted({(round(a, 2), round(b, 2)) for a, b in crosses})
-    circles = sorted({(round(a, 2), round(b, 2)) for a, b in circles})
+                lam_mark = 0.0 if lam[i] * lam[i + 1] <= 0 else float(lam[i])     # on lambda = 0 or on Y = 0
+                (crosses if falling else circles).append((float(y1[i]), lam_mark))
+    def snap(pts):                      # one mark per trajectory and singular line
+        return sorted({(round(a / 0.01) * 0.01, round(b / 0.05) * 0.05) for a, b in pts})
+    crosses, circles = snap(crosses), snap(circles)
     if crosses:
         bx.plot(*np.array(crosses).T, "kx", ms=7)
     if circles:
