@@ -34,6 +34,7 @@ XI = math.sqrt(2.0) / 2.0          # xi* of every figure of section 5
 MU = 1.0
 BETA = 0.1
 V0_NLS = 0.2                       # bow speed of NLS-Crit-Phase / NLS-ConcSim (not stated in the paper)
+BOX_NLS = (-0.25, 0.2)             # ybar1 range of the section-5 phase portraits
 C_STARTS = ((-0.2, -0.9), (-0.05, -0.6), (0.15, 0.3))   # extra starts (y1, lambda) on Sigma, NLS-ConcSim (c)
 V0_LIN = 0.1                       # bow speed of the section-2 example (not stated in the paper)
 DPI = 100
@@ -398,10 +399,6 @@ def fig_char_root(out_dir, *, n_y=41, lams=(1.0, 0.5, -0.5, -1.0), n_wire=(15, 9
 # ---------------------------------------------------------------------------
 # figure NLS-Crit-Phase: the skeleton model on Sigma_0
 # ---------------------------------------------------------------------------
-def _box_nls():
-    return (-0.25, 0.2)
-
-
 def fig_crit_phase(out_dir, *, v0=V0_NLS, n_seed=14):
     r"""Figure NLS-Crit-Phase: the skeleton model on Sigma_0; beta = 0.1, Gamma = 20, xi = sqrt(2)/2.
 
@@ -412,7 +409,7 @@ def fig_crit_phase(out_dir, *, v0=V0_NLS, n_seed=14):
     nls = NLS(Gamma=20.0)
     s1 = nls.s1
     y2s = v0 / s1
-    ylo, yhi = _box_nls()
+    ylo, yhi = BOX_NLS
     ygrid = np.linspace(ylo, yhi, 401)
     lgrid = np.linspace(-1, 1, 401)
     YY, LL = np.meshgrid(ygrid, lgrid)
@@ -632,7 +629,7 @@ def fig_conc_sim(out_dir, *, v0=V0_NLS, n_seed=10, t_c=12.0, t_d=6.0):
     """
     plt = _plt()
     nls = NLS(Gamma=20.0)
-    ylo, yhi = _box_nls()
+    ylo, yhi = BOX_NLS
     fig = plt.figure(figsize=(12, 10))
     res = {"v0": v0}
     y_node = optimize.brentq(lambda y: nls.G(y, v0 / nls.s1, 0.0), ylo, yhi)
@@ -740,15 +737,13 @@ def skeleton_linear(y0, yd0, lam0, t_end, *, v0=V0_LIN, xi=XI, max_events=50):
         h = mode * (v0 - vv)
         hit = np.nonzero((h[1:] <= 0) & (h[:-1] > 0))[0]
         if hit.size == 0 or t + tt[hit[0] + 1] > t_end:
+            # a closed slip orbit (period 2: the state comes back) or the end of the run
             n = min(tt.size, int(np.searchsorted(tt, t_end - t)) + 1)
             pieces.append(("slip", t + tt[:n], yy[:n], vv[:n], np.full(n, lam)))
-            if hit.size == 0 and mode == 1 and abs(np.max(vv) - v0) < 1e-9:
-                t += tt[n - 1]
-                continue
             t += tt[n - 1]
-            if hit.size == 0:
-                continue
-            break
+            if hit.size:
+                break
+            continue
         # refine the crossing ydot = v0
         i = hit[0]
         f = lambda s: -PI * c * np.sin(PI * s) + yd * np.cos(PI * s) - v0
