@@ -10,6 +10,7 @@ import pytest
 
 import bowsynth
 from bowsynth import theory as T
+from bowsynth.reference import waveguide_sampled
 
 _PATH = Path(__file__).resolve().parents[1] / "examples" / "paper" / "paper_figures.py"
 _spec = importlib.util.spec_from_file_location("paper_figures", _PATH)
@@ -100,7 +101,7 @@ def test_rom_trajectory_matches_engine():
     nls = P.NLS(Gamma=20.0)
     z0, m0 = P.rest_start(nls, 0.2)
     assert m0 == 0 and 0 < z0[3] < 1
-    t, z, m = P.rom_trajectory(nls, 0.2, 1.0, z0, m0, 1.5)
+    t, _, m = P.rom_trajectory(nls, 0.2, 1.0, z0, m0, 1.5)
     release = P._stick_intervals(t, m)[0][1]
     r = bowsynth.simulate("rom", dict(mu=1.0, v0=0.2, xi=P.XI, beta=P.BETA, Gamma=20.0, friction="coulomb"),
                           1.5, dt=1e-3, outputs=["friction"])
@@ -110,16 +111,28 @@ def test_rom_trajectory_matches_engine():
     assert r.signals["friction"][0] == pytest.approx(z0[3], rel=1e-9)
 
 
+def test_section2_rom_corrected_is_exact_printed_is_not():
+    """Fig. Trivial FullSim: the script's section-2 ROM equals the exact string (waveguide_sampled);
+    as printed (kappa sign, index ranges of eq. Trivial BetaFin) it does not."""
+    v0, xi, dt, dur = P.V0_LIN, P.XI_LIN, 1e-3, 8.0
+    ref = waveguide_sampled(1.0, v0, xi, "coulomb", duration=dur - dt, dt=dt).signals["friction"]
+    _, lam, _, _ = P.section2_rom(v0, xi, dur, dt)
+    n = min(lam.size, ref.size)
+    assert np.max(np.abs(lam[:n] - ref[:n])) < 1e-12
+    _, lam_p, _, _ = P.section2_rom(v0, xi, dur, dt, printed=True)
+    assert np.max(np.abs(lam_p[:n] - ref[:n])) > 1.0
+
+
 def test_linear_full_model_orbit_and_skeleton():
     """Section 2: the exact string ends on a slip orbit of eq. Trivial 1DOF around y* (lambda = 1)
-    of radius 0.68 % above the skeleton's tangent orbit v0/pi."""
+    of radius 2.9 % above the skeleton's tangent orbit v0/pi."""
     v0 = P.V0_LIN
-    d = P.full_linear(v0, P.XI, 12.0)
+    d = P.full_linear(v0, P.XI_LIN, 12.0)
     sel = d["t"] > 4.0
     assert np.all(d["lam"][sel] == 1.0)
     r = np.hypot(d["y"][sel] - d["y_star"], d["yd"][sel] / np.pi)
     assert np.ptp(r) < 1e-9
-    assert r.mean() / (v0 / np.pi) == pytest.approx(1.0068, abs=5e-4)
+    assert r.mean() / (v0 / np.pi) == pytest.approx(1.0288, abs=5e-4)
     # the skeleton from rest: slip, stick at lambda = y/y*, then the tangent orbit (radius v0/pi)
     pieces = P.skeleton_linear(0.0, 0.0, 1.0, 6.0, v0=v0)
     kinds = [p[0] for p in pieces]

@@ -36,6 +36,7 @@ BETA = 0.1
 V0_NLS = 0.2                       # bow speed of NLS-Crit-Phase / NLS-ConcSim (not stated in the paper)
 BOX_NLS = (-0.25, 0.2)             # ybar1 range of the section-5 phase portraits
 C_STARTS = ((-0.2, -0.9), (-0.05, -0.6), (0.15, 0.3))   # extra starts (y1, lambda) on Sigma, NLS-ConcSim (c)
+XI_LIN = 0.7                       # xi* of the section-2 example (not stated; 2 xi* on the 1e-3 grid)
 V0_LIN = 0.1                       # bow speed of the section-2 example (not stated in the paper)
 DPI = 100
 PI = math.pi
@@ -705,7 +706,7 @@ def _stick_intervals(t, m):
 # ---------------------------------------------------------------------------
 # section 2: the linear example
 # ---------------------------------------------------------------------------
-def skeleton_linear(y0, yd0, lam0, t_end, *, v0=V0_LIN, xi=XI, max_events=50):
+def skeleton_linear(y0, yd0, lam0, t_end, *, v0=V0_LIN, xi=XI_LIN, max_events=50):
     r"""Skeleton model eq. Trivial 1DOF with Filippov's closure (eq. Trivial Closure), exactly.
 
     slip: y'' = -pi^2 (y - lambda y*), lambda = +-1 = sign(v0 - ydot);
@@ -767,7 +768,7 @@ def skeleton_linear(y0, yd0, lam0, t_end, *, v0=V0_LIN, xi=XI, max_events=50):
     return pieces
 
 
-def fig_trivial_fil(out_dir, *, v0=V0_LIN, xi=XI):
+def fig_trivial_fil(out_dir, *, v0=V0_LIN, xi=XI_LIN):
     """Figure Trivial Fil Phase: the skeleton model eq. Trivial 1DOF in (y, lambda, ydot)."""
     plt = _plt()
     ys = T.linear_y_star(xi)
@@ -791,12 +792,46 @@ def fig_trivial_fil(out_dir, *, v0=V0_LIN, xi=XI):
     ax.quiver(0, 0, v0, ys * 0.3, 0.3, 0, color="tab:green", arrow_length_ratio=0.4)
     ax.view_init(elev=22, azim=-65)
     ax.set(xlabel="y", ylabel="λ", zlabel="ẏ",
-           title=f"Trivial Fil Phase: skeleton model (ξ* = √2/2, v0 = {v0:g}, y* = {ys:.4f})")
+           title=f"Trivial Fil Phase: skeleton model (ξ* = {xi:g}, v0 = {v0:g}, y* = {ys:.4f})")
     fig.tight_layout()
     return {"y_star": ys, "v0": v0, "n_stick_pieces": n_stick, "png": _save(fig, out_dir, "Trivial-Fil-Phase")}
 
 
-def full_linear(v0=V0_LIN, xi=XI, duration=16.0, dt=1e-3):
+def section2_rom(v0, xi, duration, dt, *, printed=False):
+    r"""The section-2 reduced order model with the appendix-A delays, one sample at a time.
+
+    y'' + pi^2 (y - lambda y*) = 0, kappa'' = pi^2 (y* lambda' - kappa) (eqs. Trivial 1DOF,
+    Trivial Kappa noIC), h = v0 - ydot - beta(t) (eq. Trivial SW Final-1), Coulomb friction
+    on the load line w - lambda/2 (bowsynth.friction.resolve_contact, gap 1/2), lambda held
+    over each step so y and kappa advance exactly.  Corrected beta(t): lambda/2 + sum_{k>=1}
+    lambda(t - 2k) - 1/2 sum_{k>=0} [lambda(t - 2 xi - 2k) + lambda(t - 2 + 2 xi - 2k)] - kappa.
+    ``printed=True``: eq. Trivial BetaFin as printed, + kappa and the 2 xi series from k = 1
+    (its k = 0 term lambda(t + 2 xi) lies in the future and is left out).  The delays must lie
+    on the grid (2 xi/dt, 2/dt integers).  Returns (t, lambda, y, ydot).
+    """
+    from bowsynth.friction import resolve_contact
+    n = int(round(duration / dt))
+    ys = T.linear_y_star(xi)
+    m1, m2, m0 = (int(round(d / dt)) for d in (2 * xi, 2 - 2 * xi, 2.0))
+    lam, yo, ydo = np.zeros(n), np.zeros(n), np.zeros(n)
+    y = yd = kap = kd = lam_prev = 0.0
+    c, sn = math.cos(PI * dt), math.sin(PI * dt)
+    branch = "stick"
+    for i in range(n):
+        acc = sum(lam[i - j] for j in range(m0, i + 1, m0))
+        acc -= 0.5 * sum(lam[i - j] for j in range(m1 + (m0 if printed else 0), i + 1, m0))
+        acc -= 0.5 * sum(lam[i - j] for j in range(m2, i + 1, m0))
+        w = v0 - yd - acc - (1.0 if printed else -1.0) * kap
+        _, lam_i, branch, _ = resolve_contact(w, 0.5, "coulomb", branch)
+        kd += PI2 * ys * (lam_i - lam_prev)          # the jump of lambda kicks kappa'
+        lam[i], yo[i], ydo[i], lam_prev = lam_i, y, yd, lam_i
+        ye = ys * lam_i
+        y, yd = ye + (y - ye) * c + yd / PI * sn, -(y - ye) * PI * sn + yd * c
+        kap, kd = kap * c + kd / PI * sn, -kap * PI * sn + kd * c
+    return np.arange(n) * dt, lam, yo, ydo
+
+
+def full_linear(v0=V0_LIN, xi=XI_LIN, duration=16.0, dt=1e-3):
     r"""The full model eqs. Trivial String + Trivial SWcond from rest, exactly (waveguide reference).
 
     lambda(t) comes from bowsynth.reference.waveguide_exact (d'Alembert, event-driven, exact);
@@ -814,30 +849,37 @@ def full_linear(v0=V0_LIN, xi=XI, duration=16.0, dt=1e-3):
     return dict(t=t, lam=lam, y=x[:, 0], yd=x[:, 1], v=sol.contact_velocity(t), y_star=ys, sol=sol)
 
 
-def fig_trivial_full(out_dir, *, v0=V0_LIN, xi=XI, duration=16.0):
-    """Figure Trivial FullSim: the full (exact) string in the coordinates (y, lambda, ydot) of section 2."""
+def fig_trivial_full(out_dir, *, v0=V0_LIN, xi=XI_LIN, duration=16.0):
+    """Figure Trivial FullSim: the full (exact) string in the coordinates (y, lambda, ydot) of section 2,
+    with the section-2 ROM as printed (dashed)."""
     plt = _plt()
     d = full_linear(v0, xi, duration)
+    tp, lp, yp, ydp = section2_rom(v0, xi, duration, 1e-3, printed=True)
     ys = d["y_star"]
     fig = plt.figure(figsize=(12, 5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
-    yr = np.array([d["y"].min(), d["y"].max()])
+    yr = np.array([min(d["y"].min(), yp.min()), max(d["y"].max(), yp.max())])
     Yp, Lp = np.meshgrid(yr, [-1, 1])
     ax.plot_surface(Yp, Lp, np.full_like(Yp, v0), color="tab:red", alpha=0.15)
     ax.plot(d["y"], d["lam"], d["yd"], color="tab:blue", lw=0.7)
-    ax.set(xlabel="y", ylabel="λ", zlabel="ẏ", title=f"Trivial FullSim: exact string from rest, v0 = {v0:g}")
+    early = tp < 2.5                               # the printed ROM's first 2.5 time units only
+    ax.plot(yp[early], lp[early], ydp[early], "--", color="tab:red", lw=0.6)
+    ax.set(xlabel="y", ylabel="λ", zlabel="ẏ",
+           title=f"Trivial FullSim: exact string from rest (ξ* = {xi:g}, v0 = {v0:g})")
     bx = fig.add_subplot(1, 2, 2)
     bx.plot(d["t"], d["lam"], label="λ (exact string)")
     bx.plot(d["t"], d["yd"] / v0, label="ẏ / v0 (first mode at ξ*)")
     bx.plot(d["t"], d["v"] / v0, lw=0.6, label="contact velocity / v0")
+    bx.plot(tp, lp, "--", color="tab:red", lw=1, label="λ, section-2 ROM as printed")
     bx.set(xlabel="t", xlim=(0, min(duration, 8.0)), title="time histories")
     bx.legend(fontsize=7)
     bx.grid(alpha=0.3)
     fig.tight_layout()
     ev = d["sol"].events
-    n_stick = sum(1 for e in ev if e.kind == "stick")
-    return {"y_star": ys, "v0": v0, "n_stick_events": n_stick,
+    n = min(lp.size, d["lam"].size)
+    return {"y_star": ys, "v0": v0, "xi": xi, "n_stick_events": sum(1 for e in ev if e.kind == "stick"),
             "lam_range": [float(d["lam"].min()), float(d["lam"].max())],
+            "printed_rom_max_abs_lambda_error": float(np.max(np.abs(lp[:n] - d["lam"][:n]))),
             "png": _save(fig, out_dir, "Trivial-FullSim")}
 
 
