@@ -59,7 +59,7 @@ GAUSS3_X = (0.1127016653792583, 0.5, 0.8872983346207417)
 GAUSS3_W = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def controls_changed(ctrl, s, xf, prev):
     """True when a control other than v0 differs at sample s from the values in xf[prev:]."""
     for k in range(1, N_CTRL):
@@ -232,7 +232,7 @@ def poisson_taps(a, m, theta1, out):
 SR_RATIO = 8.0   # jump / side variation above which a cell is read as holding a jump
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def recon_cell(buf, row, i, mask):
     """Reconstruction of cell i: (kind, p0, p1, p2, q0, q1, theta).
 
@@ -295,7 +295,7 @@ def recon_cell(buf, row, i, mask):
     return 0, vl, dv, 6.0 * a0 - 3.0 * (vl + vr), 0.0, 0.0, 0.0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def cell_value(kind, p0, p1, p2, q0, q1, th, u):
     if kind == 0:
         return p0 + u * (p1 + p2 * (1.0 - u))
@@ -304,7 +304,7 @@ def cell_value(kind, p0, p1, p2, q0, q1, th, u):
     return q0 + q1 * u
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     """Integral of the cell reconstruction from u = a to u = b (0 <= a <= b <= 1)."""
     if kind == 0:
@@ -319,7 +319,7 @@ def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     return acc
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def recon_value(buf, row, p, mask):
     """Point value of the reconstructed signal at position p."""
     f0 = math.floor(p)
@@ -362,7 +362,7 @@ def first_crossing(w0, w1, c, thr, lo, up):
     return best
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     """Compute the loss-filtered cells y[k] = sum_j h_j x[k - j] for kdone < k <= k_hi."""
     for k in range(kdone + 1, k_hi + 1):
@@ -373,7 +373,7 @@ def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     return max(kdone, k_hi)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     """Cells of line q: y[k] = sum_j h_j x[k - j] + sum_b height_b sum_{|i| <= r_b} x[k - i].
 
@@ -778,7 +778,7 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
         xi_[XI_REACHN] = xi_[XI_MN]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def exact_prepare(buf, taps, xi_, q, need, n, mask):
     """Make the loss-filtered cells of line q available up to index ``need``."""
     if q < 2 and xi_[XI_NBOXB + q] > 0:
@@ -793,7 +793,7 @@ def exact_prepare(buf, taps, xi_, q, need, n, mask):
                                    xi_[XI_KB + q], mask)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def exact_value(buf, taps, xi_, q, p, n, mask):
     """Loss-filtered outgoing wave of line q (0 bridge, 1 nut, 2 bridge output) at the point p."""
     if xi_[XI_RECON] == RECON_CONSTANT:
@@ -806,7 +806,7 @@ def exact_value(buf, taps, xi_, q, p, n, mask):
     return recon_value(buf, L_YB + q, p, mask)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def fill_cell(buf, row, i, cells, j):
     """cells[j] <- reconstruction of cell i (kind, 6 coefficients) and its range (lo, hi)."""
     k, a, b, cc, d, e, t = recon_cell(buf, row, i, mask_of(buf))
@@ -829,12 +829,12 @@ def fill_cell(buf, row, i, cells, j):
     cells[j, 9] = hi
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def mask_of(buf):
     return buf.shape[1] - 1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def step_line(buf, taps, xi_, q, p0, n, mask, cells, cidx, bps, nbp):
     """Reconstruction of line q over the step [p0, p0 + 1]; returns (mean, nbp).
 
@@ -878,7 +878,7 @@ def step_line(buf, taps, xi_, q, p0, n, mask, cells, cidx, bps, nbp):
     return mean, nbp
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def line_range(cells, q, u0):
     """(lo, hi) bound of line q over the step (the range of the cells it touches)."""
     j0 = 2 * q
@@ -913,7 +913,7 @@ def line_at(cells, q, th, right):
                       cells[j, 6], u)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
     """The wave arriving at the bridge at the point p (line 2, cells cached in cells[4:6])."""
     if p < -4.0:
@@ -1114,7 +1114,7 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     return True
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def end_step(buf, xf, xi_, n, mask, out_b, out_n, t_next):
     """Close step n: the outgoing cells (step means towards the bridge and the nut),
     their running sums, the sample count and the time."""
@@ -1126,7 +1126,7 @@ def end_step(buf, xf, xi_, n, mask, out_b, out_n, t_next):
     xf[XF_T] = t_next
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, ev_t, ev_k, ev_lb,
                   ev_la, mmax, bridge, gamma_):
     """Run the exact delay model for ``nsamp`` samples (one block).
