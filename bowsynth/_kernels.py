@@ -1357,6 +1357,35 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
     return ne
 
 
+@njit(cache=True, _nrt=False)
+def exact_process_bank(ctrl, nsamp, active, law, buf, taps, xf, xi_, cells, cidx, work, out,
+                       ev_t, ev_k, ev_lb, ev_la, mmax, bridge, gamma_, ne):
+    """One block of every active voice of a bank (structure of arrays, axis 0 = voice).
+
+    Voice v runs ``exact_process`` on its own slices, so its output is the
+    output of a single voice with the same state, bit for bit.  ``ne[v]``
+    receives its event count or failure code; a non-finite output sample
+    gives -3.  Inactive voices are left untouched (their output rows too).
+    Returns the number of voices that failed.
+    """
+    failed = 0
+    for v in range(buf.shape[0]):
+        if not active[v]:
+            continue
+        k = exact_process(ctrl[v], nsamp, law[v], buf[v], taps[v], xf[v], xi_[v], cells[v],
+                          cidx[v], work[v], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v],
+                          mmax[v], bridge[v], gamma_[v])
+        if k >= 0:
+            for r in range(3):
+                for s in range(nsamp):
+                    if not math.isfinite(out[v, r, s]):
+                        k = -3
+        ne[v] = k
+        if k < 0:
+            failed += 1
+    return failed
+
+
 # ---------------------------------------------------------------------------
 # rom: the section-5 reduced order model in the ybar coordinates
 # ---------------------------------------------------------------------------

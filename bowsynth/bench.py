@@ -17,7 +17,7 @@ import time
 import numpy as np
 from numba import njit
 
-from .engine import Voice
+from .engine import Voice, VoiceBank
 
 FS = 48000.0
 F0 = 220.0
@@ -97,6 +97,63 @@ def bench_baseline(*, seconds: float = 2.0, repeats: int = 3) -> dict:
     return {"ns_per_sample": ns, "realtime_factor": 1e9 / (ns * FS)}
 
 
+BLOCK = 256
+
+
+def bench_voices(nvoices: int, *, scenario: str = "steady", seconds: float = 1.0, bank: bool = True,
+                 params=None) -> dict:
+    """Many voices of the default model at 48 kHz in 256-sample blocks, timed per block.
+
+    ``scenario``: ``"steady"`` (notes already sounding: each voice is warmed up
+    for 0.2 s first), ``"vibrato"`` (steady, plus a 20-cent 5.5 Hz vibrato on
+    every voice, all in phase: their loss refits fall in the same blocks) or
+    ``"onset"`` (all voices start from rest in the first block).  The voices
+    play different notes (a chromatic spread of two octaves from 110 Hz).
+    ``bank``: one kernel call per block (:class:`VoiceBank`) or one
+    :class:`Voice` call per voice per block.  Returns ns per voice-sample, the
+    real-time factor of the whole set and the median and worst block time as a
+    fraction of the block's duration.
+    """
+    p = dict(params or DEFAULT)
+    f0s = 110.0 * 2.0 ** (np.arange(nvoices) % 24 / 12.0)
+    dts = 2.0 * f0s / FS
+    max_delay = 2.0 / (2.0 * 100.0 / FS) + 8.0
+    n_blocks = max(1, int(round(seconds * FS / BLOCK)))
+    tb = np.arange(BLOCK)
+    if bank:
+        vb = VoiceBank([p] * nvoices, dt=list(dts), max_delay=max_delay)
+        base = vb.constant_controls(BLOCK)
+    else:
+        vs = [Voice("exact", p, dt=float(d), max_delay=max_delay) for d in dts]
+        base = np.stack([v.constant_controls(BLOCK) for v in vs])
+
+    def run_block(ctrl):
+        if bank:
+            vb.process(BLOCK, ctrl)
+        else:
+            for v, c in zip(vs, ctrl):
+                v.process(BLOCK, c)
+
+    warm = 0 if scenario == "onset" else int(0.2 * FS / BLOCK)
+    for _ in range(warm):
+        run_block(base)
+    times = np.empty(n_blocks)
+    ctrl = base.copy()
+    for b in range(n_blocks):
+        if scenario == "vibrato":
+            ph = 2.0 * math.pi * 5.5 * (b * BLOCK + tb) / FS
+            ctrl[:, 3, :] = dts[:, None] * 2.0 ** (20.0 * np.sin(ph)[None, :] / 1200.0)
+        t0 = time.perf_counter()
+        run_block(ctrl)
+        times[b] = time.perf_counter() - t0
+    dur = BLOCK / FS
+    ns = times.sum() / (n_blocks * BLOCK * nvoices) * 1e9
+    return {"voices": nvoices, "scenario": scenario, "one_kernel_call": bank,
+            "ns_per_sample": ns, "realtime_factor": n_blocks * dur / times.sum(),
+            "median_block_fraction": float(np.median(times) / dur),
+            "worst_block_fraction": float(times.max() / dur)}
+
+
 def run_all(seconds: float = 2.0, repeats: int = 3) -> dict:
     """Every configuration of the engine issue's benchmark, with the in-process baseline."""
     res = {"fs": FS, "f0": F0, "voices": 1,
@@ -115,6 +172,11 @@ def run_all(seconds: float = 2.0, repeats: int = 3) -> dict:
         r = bench_voice(model, seconds=seconds, repeats=repeats, **kw)
         r["ratio_to_baseline"] = r["ns_per_sample"] / base
         res[name] = r
+    for nv in (16, 64):
+        for scenario in ("steady", "vibrato", "onset"):
+            r = bench_voices(nv, scenario=scenario, seconds=min(seconds, 1.0))
+            r["ratio_to_baseline"] = r["ns_per_sample"] / base
+            res[f"exact_{nv}_voices" + ("" if scenario == "steady" else "_" + scenario)] = r
     return res
 
 
@@ -133,6 +195,9 @@ def main(argv=None) -> int:
     for k, v in res.items():
         if isinstance(v, dict):
             extra = f"  x{v['ratio_to_baseline']:.1f} baseline" if "ratio_to_baseline" in v else ""
+            if "worst_block_fraction" in v:
+                extra += (f"  block median {100 * v['median_block_fraction']:.0f} %"
+                          f" worst {100 * v['worst_block_fraction']:.0f} %")
             print(f"  {k:30s} {v['ns_per_sample']:8.1f} ns/sample  {v['realtime_factor']:8.1f}x real time{extra}")
     return 0
 

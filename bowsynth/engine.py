@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import _kernels as K
-from .errors import InstabilityError, ParameterError
+from .errors import BowsynthError, InstabilityError, ParameterError
 from .friction import friction_law
 from .params import StringParams, check_range
 
@@ -219,6 +219,122 @@ class Voice:
                                    f"and shortened a delay line below 4 samples (Gamma={self.params.Gamma:g}, "
                                    f"{names}): lower Gamma or the bow force, or oversample")
         raise InstabilityError(f"the state became non-finite in the {where} ({names})")
+
+
+class VoiceBank:
+    """Many ``exact`` voices advanced by one kernel call per block.
+
+    The state lives in structure-of-arrays form (axis 0 = voice); each
+    ``bank.voices[v]`` is an ordinary :class:`Voice` whose arrays are views
+    into the bank, so ``get_state`` / ``set_state`` work per voice and a
+    voice's output is bit-identical to a lone :class:`Voice` with the same
+    parameters and controls.  Voices may differ in every parameter and step.
+
+    Parameters
+    ----------
+    params : sequence of mappings or StringParams
+        One entry per voice.
+    dt : float or sequence of float
+        Dimensionless step of each voice (2 f0 / fs).
+    max_delay : float, optional
+        Longest delay (samples) any voice must hold (as in :class:`Voice`).
+    bridge_output : bool
+    """
+
+    def __init__(self, params, *, dt, max_delay: float | None = None, bridge_output: bool = True):
+        params = list(params)
+        if not params:
+            raise ParameterError("a VoiceBank needs at least one voice")
+        dts = [dt] * len(params) if isinstance(dt, (int, float)) else list(dt)
+        if len(dts) != len(params):
+            raise ParameterError(f"dt has {len(dts)} entries for {len(params)} voices")
+        voices = [Voice("exact", p, dt=d, max_delay=max_delay, bridge_output=bridge_output)
+                  for p, d in zip(params, dts)]
+        nv = len(voices)
+        size = max(v.buf.shape[1] for v in voices)
+        cols = max(v.taps.shape[1] for v in voices)
+        self.buf = np.zeros((nv, K.L_ROWS, size))
+        self.taps = np.zeros((nv, K.T_ROWS, cols))
+        self.xf = np.zeros((nv, K.XF_LEN))
+        self.xi = np.zeros((nv, K.XI_LEN), dtype=np.int64)
+        self.cells = np.zeros((nv, 6, 10))
+        self.work = np.zeros((nv,) + K.W_SHAPE)
+        self.cidx = np.zeros((nv, 3), dtype=np.int64)
+        for i, v in enumerate(voices):
+            for k in ("buf", "taps"):
+                a = getattr(v, k)
+                view = getattr(self, k)[i]
+                view[:, :a.shape[1]] = a
+                setattr(v, k, view)
+            for k in ("xf", "xi", "cells", "work", "cidx"):
+                getattr(self, k)[i] = getattr(v, k)
+                setattr(v, k, getattr(self, k)[i])
+        self.voices = voices
+        self.law = np.array([v.law for v in voices], dtype=np.int64)
+        self.mmax = np.array([v.mmax for v in voices], dtype=np.int64)
+        self.bridge = np.array([v.bridge_output for v in voices])
+        self.gamma = np.array([v.params.Gamma for v in voices])
+        self.ne = np.zeros(nv, dtype=np.int64)
+        self._n = 0
+        self._alloc(256)
+
+    def __len__(self) -> int:
+        return len(self.voices)
+
+    def _alloc(self, n: int):
+        nv, cap = len(self.voices), 8 * n + 16
+        self._n = n
+        self.out = np.zeros((nv, 3, n))
+        self.ev_t = np.zeros((nv, cap))
+        self.ev_k = np.zeros((nv, cap), dtype=np.int64)
+        self.ev_lb = np.zeros((nv, cap))
+        self.ev_la = np.zeros((nv, cap))
+
+    def constant_controls(self, n: int) -> np.ndarray:
+        """Control rows (voices, N_CTRL, n) holding each voice's parameters."""
+        return np.stack([v.constant_controls(n) for v in self.voices])
+
+    def process(self, n: int, controls: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """Advance the active voices n samples; return the outputs (voices, 3, n).
+
+        ``controls``: float array (voices, N_CTRL, n).  ``active``: boolean
+        mask (None: all); inactive voices keep their state and output 0.
+        The returned array is reused by the next call; the events of voice v
+        are :meth:`events` (v).
+        """
+        nv = len(self.voices)
+        if not (isinstance(n, (int, np.integer)) and n >= 1):
+            raise ParameterError(f"n = {n!r} must be a positive integer")
+        if controls.shape != (nv, K.N_CTRL, n) or controls.dtype != np.float64 \
+                or not controls.flags.c_contiguous:
+            raise ParameterError(f"controls must be a C-contiguous float64 array of shape "
+                                 f"({nv}, {K.N_CTRL}, {n}), got {controls.shape} {controls.dtype}")
+        act = np.ones(nv, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
+        if n != self._n:
+            self._alloc(n)
+        out = self.out
+        out[~act] = 0.0
+        failed = K.exact_process_bank(controls, n, act, self.law, self.buf, self.taps, self.xf,
+                                      self.xi, self.cells, self.cidx, self.work, out, self.ev_t,
+                                      self.ev_k, self.ev_lb, self.ev_la, self.mmax, self.bridge,
+                                      self.gamma, self.ne)
+        if failed:
+            v = int(np.flatnonzero(act & (self.ne < 0))[0])
+            try:
+                self.voices[v]._raise(int(self.ne[v]), controls[v])
+            except BowsynthError as e:
+                raise type(e)(f"voice {v}: {e}") from None
+        return out
+
+    def events(self, v: int) -> np.ndarray:
+        """The switch records of voice v in the last block (as :meth:`Voice.process`)."""
+        k = max(int(self.ne[v]), 0)
+        ev = np.empty(k, dtype=EVENT_DTYPE)
+        ev["time"] = self.ev_t[v, :k]
+        ev["kind"] = np.asarray(EVENT_KINDS)[self.ev_k[v, :k]]
+        ev["lam_before"] = self.ev_lb[v, :k]
+        ev["lam_after"] = self.ev_la[v, :k]
+        return ev
 
 
 def _control_block(voice: Voice, controls: Mapping[str, Any] | None, t: np.ndarray) -> np.ndarray:
