@@ -438,7 +438,7 @@ def line_gain(taps, q, m, nbox, theta):
 
 
 @njit(cache=True, _nrt=False)
-def kernel_is_passive(taps, q, m, nbox):
+def kernel_is_passive(taps, q, m, nbox, work):
     """Whether line q's loss filter (DC gain 1) keeps its gain below 1 at every frequency.
 
     Each line must be passive by itself: in stick the bow decouples the two
@@ -447,7 +447,8 @@ def kernel_is_passive(taps, q, m, nbox):
     per lobe of the widest box up to where the narrowest box has fallen off
     (8 pi / its radius) and 16 per lobe of the core above (a peak between
     grid points is then at most ~0.5 % of the kernel's L1 norm higher; the
-    failures this guards against were gains of 1.02 to 13).
+    failures this guards against were gains of 1.02 to 13).  The grid is
+    evaluated by passive_on_grid (no trigonometric call per tap or box).
     """
     level = 0.0
     positive = True
@@ -463,15 +464,77 @@ def kernel_is_passive(taps, q, m, nbox):
     th_hi = min(math.pi, 8.0 * math.pi / rlo)
     n1 = min(8192, int(math.ceil(16.0 * rhi * th_hi / math.pi)) + 8)
     n2 = min(8192, 16 * (m + 1) + 8)
-    for i in range(1, n1 + n2 + 1):
-        th = th_hi * i / n1 if i <= n1 else th_hi + (math.pi - th_hi) * (i - n1) / n2
-        if abs(line_gain(taps, q, m, nbox, th)) > 1.0 + 1e-9:
+    return (passive_on_grid(taps, q, m, nbox, 0.0, th_hi / n1, n1, work)
+            and passive_on_grid(taps, q, m, nbox, th_hi, (math.pi - th_hi) / n2, n2, work))
+
+
+PASSIVE_RESEED = 128    # grid points between exact re-seeds of the rotations
+
+
+@njit(cache=True, _nrt=False)
+def passive_on_grid(taps, q, m, nbox, th0, h, npts, work):
+    """|line_gain| <= 1 + 1e-9 at theta = th0 + i h, i = 1 .. npts.
+
+    The same sum as line_gain, evaluated along a uniform grid: the core by
+    Clenshaw's recurrence in cos(theta) (its taps are the coefficients of
+    cos(j theta)), each box's sin((r + 1/2) theta) and cos((r + 1) theta) by
+    rotating with the grid step, re-seeded with exact values every
+    PASSIVE_RESEED points (drift below 1e-13, against a tolerance of 1e-9).
+    """
+    rrow = T_BOXR + 2 * q
+    hrow = T_BOXH + 2 * q
+    ss = work[W_PASS]          # sin((r + 1/2) theta) of each box
+    sc = work[W_PASS + 1]      # cos((r + 1/2) theta)
+    cc = work[W_PASS + 2]      # cos((r + 1) theta)
+    cs = work[W_PASS + 3]      # sin((r + 1) theta)
+    ra = work[W_PASS + 4]      # rotation by (r + 1/2) h: cos, sin
+    rb = work[W_PASS + 5]
+    rc = work[W_PASS + 6]      # rotation by (r + 1) h: cos, sin
+    rd = work[W_PASS + 7]
+    for b in range(nbox):
+        r = int(taps[rrow, b])
+        ra[b] = math.cos((r + 0.5) * h)
+        rb[b] = math.sin((r + 0.5) * h)
+        rc[b] = math.cos((r + 1) * h)
+        rd[b] = math.sin((r + 1) * h)
+    for i in range(1, npts + 1):
+        th = th0 + i * h
+        if (i - 1) % PASSIVE_RESEED == 0:
+            for b in range(nbox):
+                r = int(taps[rrow, b])
+                ss[b] = math.sin((r + 0.5) * th)
+                sc[b] = math.cos((r + 0.5) * th)
+                cc[b] = math.cos((r + 1) * th)
+                cs[b] = math.sin((r + 1) * th)
+        else:
+            for b in range(nbox):
+                t1 = ss[b] * ra[b] + sc[b] * rb[b]
+                sc[b] = sc[b] * ra[b] - ss[b] * rb[b]
+                ss[b] = t1
+                t2 = cc[b] * rc[b] - cs[b] * rd[b]
+                cs[b] = cs[b] * rc[b] + cc[b] * rd[b]
+                cc[b] = t2
+        x = math.cos(th)
+        b1 = 0.0
+        b2 = 0.0
+        for j in range(m, 0, -1):
+            bj = taps[q, m + j] + taps[q, m - j] + 2.0 * x * b1 - b2
+            b2 = b1
+            b1 = bj
+        g = taps[q, m] + x * b1 - b2
+        gs = 0.0
+        for b in range(nbox):
+            rr = taps[rrow, b]
+            gs += taps[hrow, b] * ss[b]
+            g += taps[hrow, b] * 2.0 * (rr - int(rr)) * cc[b]
+        g += gs / math.sin(0.5 * th)
+        if abs(g) > 1.0 + 1e-9:
             return False
     return True
 
 
 @njit(cache=True, _nrt=False)
-def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
+def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work):
     """Loss filter of line q (0 bridge, 1 nut): the Poisson kernel of its own path.
 
     The string's modal damping makes a travelling component of frequency w
@@ -536,7 +599,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
             for b in range(nbox):
                 taps[hrow, b] *= alpha
             taps[hrow, nbox - 1] += delta
-            if kernel_is_passive(taps, q, mc, nbox):
+            if kernel_is_passive(taps, q, mc, nbox, work):
                 h0 = 1.0
             else:
                 # a short line: the correction would make the gain exceed 1 at some
@@ -562,8 +625,9 @@ N_FIT = 32          # harmonics 0 .. N_FIT - 1 fitted by the nut line's boxes
 # vectors, the step's breakpoints (no allocation inside the kernels: they run without NRT)
 W_A = 0
 W_M = W_A + N_FIT
-W_R, W_WT, W_RHS, W_X, W_BPS = (W_M + MAX_BOXES + 1 + k for k in range(5))
-W_SHAPE = (W_BPS + 1, max(N_FIT, MAX_BOXES + 1, 16))
+W_R, W_WT, W_RHS, W_X, W_BPS, W_PASS = (W_M + MAX_BOXES + 1 + k for k in range(6))
+# (W_PASS: 8 rows of per-box rotation state for passive_on_grid)
+W_SHAPE = (W_PASS + 8, max(N_FIT, MAX_BOXES + 1, 16))
 LOSS_REFIT = 1e-2   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
@@ -658,7 +722,7 @@ def fit_round_trip(a, theta1, taps, xi_, work):
     # the DC gain exactly 1 (see line_loss): the widest box takes the last ~1e-6
     h0 = line_gain(taps, 1, mn, nb, 0.0)
     taps[T_BOXH + 2, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2, nb - 1], 0.0)
-    return abs(x[0]) < 0.5 and kernel_is_passive(taps, 1, mn, nb)
+    return abs(x[0]) < 0.5 and kernel_is_passive(taps, 1, mn, nb, work)
 
 
 @njit(cache=True, _nrt=False)
@@ -761,14 +825,14 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     if beta > 0.0:
         aB = beta * db / om
         aN = beta * dn / om
-        hB = line_loss(aB, db, theta1, math.exp(-aB * theta1), dt, mmax, taps, 0, xi_)
+        hB = line_loss(aB, db, theta1, math.exp(-aB * theta1), dt, mmax, taps, 0, xi_, work)
         # the nut line makes the round trip's fundamental exact (unless the bridge
         # line's gain there is not positive: a kernel wider than the period allows)
         tN = math.exp(-(aB + aN) * theta1) / hB if hB > 0.0 else math.exp(-aN * theta1)
-        hN = line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
+        hN = line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_, work)
         ok = hB != -1.0 and hN != -1.0
         if hB > 0.0 and hN > 0.0 and not fit_round_trip(aB + aN, theta1, taps, xi_, work):
-            line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_)
+            line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_, work)
     if not ok:                                   # no damping (identity), or no room for line_loss
         xi_[XI_NBOXB] = 0
         xi_[XI_NBOXN] = 0
