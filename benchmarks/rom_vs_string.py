@@ -58,6 +58,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bowsynth.analysis import BURST_GAP, debounce, events_of, regime_label
+from bowsynth.analysis import analyse_events as analyse
 from bowsynth.engine import simulate
 from bowsynth.reference import modal_string
 
@@ -70,7 +72,6 @@ T_MODAL = 240.0               # end time of the like-for-like comparison
 T_LONG = 600.0                # exact: long run
 REF = (800, 1.0 / 4000)       # modal reference (N, dt)
 COARSE = (400, 1.0 / 2000)    # modal uncertainty check
-BURST_GAP = 3.0              # a release interval > BURST_GAP * P0 marks bursting
 W_ROM = 200.0                 # rom: longer steady window (its bursts recur every ~10-40 time units)
 NPH = 512                     # phase points of the waveform comparison
 N_HARM = 10
@@ -89,123 +90,6 @@ UNCERTAINTY_QUICK = [(0.8, 0.1, 0.01)]
 
 # ---------------------------------------------------------------------------
 # analysis
-
-def period0(beta):
-    return 2.0 / math.sqrt(1.0 - beta * beta)
-
-
-def debounce(times, kinds, tau):
-    """Drop pairs of consecutive events closer than ``tau`` (Gibbs blips); returns (times, kinds, n_pairs)."""
-    ot, ok = [], []
-    n = 0
-    for t, k in zip(times, kinds):
-        if ot and t - ot[-1] < tau:
-            ot.pop()
-            ok.pop()
-            n += 1
-        else:
-            ot.append(t)
-            ok.append(k)
-    return np.asarray(ot, float), np.asarray(ok, dtype="U5"), n
-
-
-def events_of(res):
-    """(times, kinds) arrays from an engine Result (structured) or a reference Result (list of Event)."""
-    ev = res.events
-    if isinstance(ev, np.ndarray):
-        return np.asarray(ev["time"], float), np.asarray(ev["kind"], dtype="U5")
-    return (np.array([e.time for e in ev], float), np.array([e.kind for e in ev], dtype="U5"))
-
-
-def analyse(times, kinds, beta, t1, t0=None):
-    """Steady-state figures from the events in ``[t0, t1]`` (default ``t0 = t1 - W``)."""
-    t0 = t1 - W if t0 is None else t0
-    P0 = period0(beta)
-    out = dict(regime="", P=math.nan, cents=math.nan, m=1, k=0, slip=math.nan, spread=math.nan,
-               rel_per_P0=math.nan, releases=np.empty(0), n_rel=0)
-    late = (times >= t0) & (times <= t1)
-    rel = times[late & (kinds == "slip")]
-    out["n_rel"] = int(rel.size)
-    out["releases"] = rel
-    if not np.any(kinds == "slip"):
-        out["regime"] = "silent"
-        return out
-    if not np.any(late):
-        before = kinds[times < t0]
-        out["regime"] = "silent" if before.size and before[-1] == "stick" else "sliding"
-        return out
-    if rel.size < 4:
-        out["regime"] = "aperiodic"
-        return out
-    d1 = np.diff(rel)
-    out["rel_per_P0"] = P0 / d1.mean()
-    if d1.max() > BURST_GAP * P0:
-        # trains of releases separated by long stick phases (the note stops and restarts)
-        intra = d1[d1 < 1.5 * P0]
-        out["regime"] = "bursting"
-        out["gap"] = float(d1.max())
-        if intra.size:
-            c = 1200.0 * np.log2(intra / P0)
-            out["cents"] = float(np.median(c))
-            out["cents_range"] = (float(c.min()), float(c.max()))
-    best = None
-    for k in range(1, 9):
-        if rel.size < k + 3:
-            break
-        dk = rel[k:] - rel[:-k]
-        if dk.std() < 1e-3:
-            best = (k, dk.mean(), dk.std())
-            break
-    # slip fraction between the first and last release of the window
-    slip_time = 0.0
-    start = None
-    for t, kd in zip(times, kinds):
-        if t < rel[0] or t > rel[-1]:
-            continue
-        if kd == "slip":
-            start = t
-        elif kd == "stick" and start is not None:
-            slip_time += t - start
-            start = None
-    out["slip"] = slip_time / (rel[-1] - rel[0])
-    if out["regime"] == "bursting":
-        return out
-    if best is None:
-        out["regime"] = "aperiodic"
-        out["spread"] = float(d1.std())
-        return out
-    k, P, sd = best
-    m = max(1, int(round(P0 / P)))
-    nn = max(1, int(round(P / P0)))           # motion repeating over nn nominal periods (subharmonic)
-    out.update(k=k, P=P, spread=sd, m=m, cents=1200.0 * math.log2(m * P / (nn * P0)))
-    if k == 2:
-        out["split"] = float(min(d1[0], d1[1]) / P)
-    elif k == 1 and m == 2:
-        out["split"] = 0.5
-    if k == 1 and m == 1 and abs(P / P0 - 1.0) < 0.1:
-        out["regime"] = "helmholtz"
-    elif k > 1 and abs(d1.mean() / P0 - 1.0) < 0.1 and d1.std() < 0.01 * P0:
-        # one release per nominal period, but the spacing repeats only every k releases (spread > 1e-3
-        # at k = 1): Helmholtz motion with a period-k modulation of the release times
-        out["regime"] = "helmholtz_mod"
-        out["spread1"] = float(d1.std())
-        out["P1"] = P / k
-    else:
-        out["regime"] = "multi_slip"
-    return out
-
-
-def regime_label(a, split=False):
-    if a["regime"] == "multi_slip":
-        extra = f", split {a['split']:.2f}" if split and "split" in a else ""
-        return f"multi_slip ({a['rel_per_P0']:.0f}/P0{extra})"
-    if a["regime"] == "helmholtz_mod":
-        return (f"helmholtz, period-{a['k']} modulated (spacing spread {a['spread1']:.1e})" if split
-                else f"helmholtz, period-{a['k']} modulated")
-    if a["regime"] == "bursting" and split:
-        return f"bursting (stick gaps up to {a['gap']:.1f})"
-    return a["regime"]
-
 
 def one_period(t, f, t_start, P, n=NPH):
     """Signal f over [t_start, t_start + P) on n phase points (linear interpolation)."""

@@ -2,6 +2,8 @@
 
 ``bowsynth render``   render a bowed note to a WAV file (+ sidecar JSON)
 ``bowsynth presets``  list the presets (name, description, key parameters)
+``bowsynth sweep``    parameter sweeps and regime maps (bowsynth.experiments)
+``bowsynth analyze``  pitch of a WAV file (bowsynth.analysis)
 
 Exit status: 0 success, 1 a failure that is not the input's fault (the
 engine went unstable, the disk is full), 2 bad input (one line on stderr),
@@ -112,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=int, default=3, help="best of N runs (default: %(default)s)")
     b.add_argument("--json", action="store_true", help="one JSON object on stdout")
     b.set_defaults(func=cmd_bench)
+
+    from . import analysis, experiments
+    analysis.add_parser(sub)
+    experiments.add_parser(sub)
     return p
 
 

@@ -1,6 +1,6 @@
 """The measured distance of ``rom`` and ``exact`` from the full modal string, bounded at three points.
 
-The numbers come from ``benchmarks/rom_vs_string.py`` (see ``docs/rom-vs-string.md``);
+The numbers come from ``benchmarks/rom_vs_string.py`` (analysis: ``bowsynth.analysis``) (see ``docs/rom-vs-string.md``);
 this test re-measures them cheaply and checks they stay where they were found.
 Hyperbolic friction (r = 0.5, v_c = 0.05), xi = 0.2, bowing from rest, audio
 step dt = 2*220/48000 for the engine.
@@ -22,18 +22,11 @@ Not bounded here: `exact`'s static bridge offset (in the doc), and the point
 mu = 0.8, v0 = 0.05, where both models need more than 100 time units to
 settle (the benchmark: exact +4.13, string +4.02 cents at t = 240).
 """
-import importlib.util
-from pathlib import Path
-
 import pytest
 
+from bowsynth.analysis import analyse_events, debounce, events_of
 from bowsynth.engine import simulate
 from bowsynth.reference import modal_string
-
-_spec = importlib.util.spec_from_file_location(
-    "rom_vs_string", Path(__file__).resolve().parents[1] / "benchmarks" / "rom_vs_string.py")
-rvs = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(rvs)
 
 HYP = {"law": "hyperbolic", "ratio": 0.5, "vc": 0.05}
 XI = 0.2
@@ -44,16 +37,16 @@ N_MODAL, DT_MODAL = 400, 1.0 / 2000
 def _engine(model, mu, v0, beta, T):
     r = simulate(model, dict(mu=mu, v0=v0, xi=XI, beta=beta, Gamma=0.0, friction=HYP), T, dt=DT,
                  outputs=["bridge_force"])
-    t, k = rvs.events_of(r)
-    return rvs.analyse(t, k, beta, T, T - 20.0)
+    t, k = events_of(r)
+    return analyse_events(t, k, beta, T, T - 20.0)
 
 
 def _modal(mu, v0, beta, T):
     r = modal_string(mu, v0, XI, beta=beta, friction=HYP, n_modes=N_MODAL, dt=DT_MODAL, duration=T,
                      output_every=50)
-    t, k = rvs.events_of(r)
-    t, k, _ = rvs.debounce(t, k, 4.0 / N_MODAL)
-    return rvs.analyse(t, k, beta, T, T - 20.0)
+    t, k = events_of(r)
+    t, k, _ = debounce(t, k, 4.0 / N_MODAL)
+    return analyse_events(t, k, beta, T, T - 20.0)
 
 
 # (mu, v0, beta, run length for exact/modal, expected regime,
@@ -107,7 +100,7 @@ def test_rom_bursts_at_high_force():
     beta = 0.01
     r = simulate("rom", dict(mu=1.2, v0=0.1, xi=XI, beta=beta, Gamma=0.0, friction=HYP), 800.0, dt=DT,
                  outputs=["bridge_force"])
-    t, k = rvs.events_of(r)
-    a = rvs.analyse(t, k, beta, 800.0, 600.0)
+    t, k = events_of(r)
+    a = analyse_events(t, k, beta, 800.0, 600.0)
     assert a["regime"] == "bursting"
     assert 8.0 < a["gap"] < 25.0, a["gap"]
