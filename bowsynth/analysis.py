@@ -394,10 +394,30 @@ def period_from_audio(x, fs, *, fmin=20.0, fmax=4000.0, threshold=0.1):
             return math.nan
     if i <= 0 or i >= tau_max:
         return math.nan
-    a, b, c = d[i - 1], d[i], d[i + 1]
+    return _refine(x, i, tau_max) / fs
+
+
+def _refine(x, i, tau_max, up=8):
+    """Sub-sample minimum of the difference function near lag i: the signal upsampled ``up``
+    times (polyphase, band-limited), d evaluated at the fine lags around up * i, and the vertex
+    of the parabola through the fine minimum and its neighbours (the parabola's bias, from
+    d's quartic term, shrinks as 1/up^2: 0.013 sample at up = 1 on a 29-harmonic sawtooth)."""
+    from scipy.signal import resample_poly
+    xu = resample_poly(x, up, 1)
+    edge = 16 * up                                 # the filter's edge transients
+    w = xu.size - 2 * edge - up * (tau_max + 1)
+    if w < up * 8:
+        w = xu.size - 2 * edge - up * (i + 2)
+    seg = xu[edge:edge + w]
+    lags = np.arange(up * (i - 1), up * (i + 1) + 1)
+    dd = np.array([np.sum((seg - xu[edge + L:edge + L + w]) ** 2) for L in lags])
+    j = int(np.argmin(dd))
+    if j == 0 or j == lags.size - 1:
+        return float(lags[j]) / up
+    a, b, c = dd[j - 1], dd[j], dd[j + 1]
     den = a - 2.0 * b + c
     off = 0.5 * (a - c) / den if den > 0 else 0.0
-    return (i + max(-1.0, min(1.0, off))) / fs
+    return (lags[j] + off) / up
 
 
 def nearest_note(f_hz, a4=440.0):

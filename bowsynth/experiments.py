@@ -426,7 +426,10 @@ def hysteresis_loop(rows, name):
     top_dn = max(hd) if hd else math.nan
     xs = np.array([float(r[col]) for r in up])
     au = np.array([float(r["amplitude"]) for r in up])
-    ad = np.interp(xs, [float(r[col]) for r in dn], [float(r["amplitude"]) for r in dn])
+    # the turning point (the top of the staircase) belongs to both branches
+    turn = max((r for r in rows if r["direction"] == "up"), key=lambda r: int(r["step"]))
+    dd = sorted(dn + [turn], key=lambda r: float(r[col]))
+    ad = np.interp(xs, [float(r[col]) for r in dd], [float(r["amplitude"]) for r in dd])
     d = np.nan_to_num(ad - au)
     area = float(np.sum(0.5 * (d[1:] + d[:-1]) * np.diff(xs))) if xs.size > 1 else math.nan
     return {"param": col, "threshold_up": th_up, "threshold_down": th_dn,

@@ -29,10 +29,12 @@ def test_period_against_the_exact_waveguide():
     assert abs(a.period - 2.0) < 1e-9
     # the ideal Helmholtz stick fraction is 1 - xi (the corner spends 2 xi of 2 between bow and bridge)
     assert abs(a.stick_fraction - 0.8) < 0.03
-    e = analyze(_exact(0.8, beta=0.0, T=60.0), window=30.0, audio=False)
+    # the engine on the sample grid (2 xi / dt, 1 / dt integers) equals the waveguide to ~1e-14
+    e = analyze(simulate("exact", dict(mu=0.8, v0=0.1, xi=0.2, beta=0.0, friction=HYP), 60.0, dt=1 / 200),
+                window=30.0, audio=False)
     assert e.regime == "helmholtz"
-    assert abs(e.period - a.period) < 1e-6
-    assert e.cents == pytest.approx(0.0, abs=1e-3)
+    assert abs(e.period - a.period) < 1e-10
+    assert abs(e.stick_fraction - a.stick_fraction) < 1e-10
 
 
 def test_audio_and_event_periods_agree():
@@ -41,18 +43,18 @@ def test_audio_and_event_periods_agree():
     assert a.regime == "helmholtz" and a.motion_releases == 1
     # the string is a little flat (measured +1.66 cents at this point, docs/rom-vs-string.md: +1.7)
     assert 1.0 < a.cents < 2.5
-    assert abs(1200 * math.log2(a.period_audio / a.period)) < 0.3
+    assert abs(1200 * math.log2(a.period_audio / a.period)) < 0.1    # measured 0.05 cent
     assert a.f0_hz == pytest.approx(220.0 * 2 / period0(0.01) * 2 ** (-a.cents / 1200), rel=1e-12)
     assert a.nominal_period == period0(0.01)
     assert 0.0 < a.time_to_steady < 60.0 and a.amplitude > 0
 
 
 def test_audio_period_is_sub_sample():
-    """A band-limited sawtooth of 109.37 samples per period: YIN + parabola within 0.01 sample."""
+    """A band-limited sawtooth of 109.37 samples per period: within 1e-4 sample (measured 2e-6)."""
     fs, per = 48000.0, 109.37
     n = np.arange(8192)
     x = sum(np.sin(2 * np.pi * k * n / per) / k for k in range(1, 30))
-    assert abs(period_from_audio(x, fs, fmin=100.0) * fs - per) < 0.01
+    assert abs(period_from_audio(x, fs, fmin=100.0) * fs - per) < 1e-4
     assert math.isnan(period_from_audio(np.zeros(4096), fs))
 
 
@@ -88,10 +90,12 @@ def test_rom_bursting_label():
 def test_nonlinear_nominal():
     """Gamma > 0: the static deflection raises the tension, so the Kirchhoff-Carrier string's own
     period is shorter than the linear one and the same note is flatter against it."""
-    a = analyze(_exact(0.8, Gamma=10.0, T=60.0), window=30.0)
+    fr = {"law": "hyperbolic", "ratio": 0.5, "vc": 0.005}
+    a = analyze(_exact(0.08, v0=0.01, Gamma=10.0, friction=fr), window=30.0)
     assert a.regime == "helmholtz"
-    assert a.cents_nl > a.cents
-    b = analyze(_exact(0.8, T=60.0), window=30.0)
+    # measured: -2.03 cents against the linear period, -0.40 against the deflected string's own
+    assert a.cents < 0 and a.cents_nl > a.cents + 1.0
+    b = analyze(_exact(0.08, v0=0.01, friction=fr), window=30.0)
     assert b.cents_nl == b.cents
 
 
