@@ -412,49 +412,59 @@ def hysteresis_task(task):
 
 
 def hysteresis_loop(rows, name):
-    """The loop from hysteresis rows of one model: Helmholtz thresholds going up and down,
-    width (ratio and difference), and the area between the branches' amplitude curves."""
+    """The loop from hysteresis rows of one model.
+
+    Helmholtz motion occupies a band of the parameter on each branch; its edges move with the
+    direction of travel.  ``lower_up`` / ``upper_up``: the smallest / largest value with the
+    ``helmholtz`` label on the way up, ``lower_down`` / ``upper_down`` on the way down.  For
+    the bow force (``mu``, ``force``) the classical loop is at the lower edge: ``threshold_up``
+    = ``lower_up`` (where Helmholtz motion starts going up) and ``threshold_down`` =
+    ``lower_down`` (where it ends going down); ``width`` = their difference, ``width_ratio``
+    their ratio.  ``width_upper_ratio`` = upper_up / upper_down (the loop at the upper edge,
+    e.g. in bow velocity, where a faster bow acts as a lighter one).  ``area_amplitude``: the
+    signed area between the branches' RMS-bridge-force curves, integral of (down - up) over
+    the parameter (positive: the down branch is louder, i.e. keeps Helmholtz motion longer).
+    """
     col = _col(name)
     up = sorted((r for r in rows if r["direction"] == "up"), key=lambda r: float(r[col]))
     dn = sorted((r for r in rows if r["direction"] == "down"), key=lambda r: float(r[col]))
+    turn = max((r for r in rows if r["direction"] == "up"), key=lambda r: int(r["step"]))
     hu = [float(r[col]) for r in up if r["regime"] == "helmholtz"]
-    hd = [float(r[col]) for r in dn if r["regime"] == "helmholtz"]
-    # the first value reached going up, the last value left going down
-    th_up = min(hu) if hu else math.nan
-    th_dn = min(hd) if hd else math.nan
-    top_up = max(hu) if hu else math.nan
-    top_dn = max(hd) if hd else math.nan
+    hd = [float(r[col]) for r in dn + [turn] if r["regime"] == "helmholtz"]
+    lu, uu = (min(hu), max(hu)) if hu else (math.nan, math.nan)
+    ld, ud = (min(hd), max(hd)) if hd else (math.nan, math.nan)
     xs = np.array([float(r[col]) for r in up])
     au = np.array([float(r["amplitude"]) for r in up])
     # the turning point (the top of the staircase) belongs to both branches
-    turn = max((r for r in rows if r["direction"] == "up"), key=lambda r: int(r["step"]))
     dd = sorted(dn + [turn], key=lambda r: float(r[col]))
     ad = np.interp(xs, [float(r[col]) for r in dd], [float(r["amplitude"]) for r in dd])
     d = np.nan_to_num(ad - au)
     area = float(np.sum(0.5 * (d[1:] + d[:-1]) * np.diff(xs))) if xs.size > 1 else math.nan
-    return {"param": col, "threshold_up": th_up, "threshold_down": th_dn,
-            "width": th_up - th_dn, "width_ratio": th_up / th_dn if th_dn else math.nan,
-            "upper_up": top_up, "upper_down": top_dn, "area_amplitude": area,
-            "n_helmholtz_up": len(hu), "n_helmholtz_down": len(hd)}
+    return {"param": col, "threshold_up": lu, "threshold_down": ld, "width": lu - ld,
+            "width_ratio": lu / ld if ld else math.nan, "lower_up": lu, "lower_down": ld,
+            "upper_up": uu, "upper_down": ud, "width_upper_ratio": uu / ud if ud else math.nan,
+            "area_amplitude": area, "n_helmholtz_up": len(hu), "n_helmholtz_down": len(hd)}
 
 
 # ---------------------------------------------------------------------------
 # attack (Guettler)
 
-def guettler_label(rel, P0, ms_per_unit, *, tol=0.1, prolonged_ms=50.0, multiple_ms=90.0):
+def guettler_label(rel, P0, ms_per_unit, *, tol=0.1, prolonged_ms=50.0, multiple_ms=90.0, sliding=False):
     """Label an attack from its release times (Guettler 2002).
 
     Helmholtz motion is established at the first release from which every release interval
     is within ``tol`` of P0 to the end.  ``perfect``: from the first release (at most one
     interval off); ``acceptable``: before it, prolonged periods (> (1 + tol) P0) last at most
     ``prolonged_ms`` and multiple slipping (intervals < (1 - tol) P0) at most ``multiple_ms``;
-    otherwise (or never established) ``choked`` (mostly prolonged periods, or no release),
-    ``multiple`` (mostly multiple slipping) or ``raucous`` (no Helmholtz, irregular).
+    otherwise (or never established) ``choked`` (mostly prolonged periods, or stuck with fewer
+    than 3 releases), ``multiple`` (mostly multiple slipping, or ``sliding``: fewer than 3
+    releases and the string ends slipping, too little force) or ``raucous`` (no Helmholtz,
+    irregular).
     Returns (label, time to Helmholtz in ms from the first release, prolonged ms, multiple ms).
     """
     rel = np.asarray(rel, float)
     if rel.size < 3:
-        return "choked", math.nan, math.nan, math.nan
+        return ("multiple" if sliding else "choked"), math.nan, math.nan, math.nan
     d = np.diff(rel)
     good = np.abs(d / P0 - 1.0) <= tol
     bad = np.nonzero(~good)[0]
@@ -499,7 +509,7 @@ def _attack_point(cfg: Config, p: dict) -> dict:
         run.advance(n, v0=v)
         et, ek, _, _ = run.arrays(math.inf)
     rel = et[ek == "slip"]
-    label, th, prol, mult = guettler_label(rel, P0, ms)
+    label, th, prol, mult = guettler_label(rel, P0, ms, sliding=ek.size > 0 and ek[-1] != "stick")
     return {"attack": label, "time_to_helmholtz_ms": th, "prolonged_ms": prol, "multiple_ms": mult,
             "first_release_ms": float(rel[0]) * ms if rel.size else math.nan, "n_releases": int(rel.size),
             "_sim": T}
@@ -647,10 +657,11 @@ class Sweep:
         return out
 
 
-def run_sweep(sweep: Sweep, out=None, *, jobs=None, scheduler=None, resume=False, progress=None):
+def run_sweep(sweep: Sweep, out=None, *, jobs=None, scheduler=None, resume=False, progress=None, command=None):
     """Run a sweep; return the rows (dicts).  With ``out`` the rows go to the CSV as they
     finish and ``out + '.json'`` gets the metadata; ``resume`` keeps the CSV's finished points.
-    ``progress``: a stream for one line per finished point (e.g. sys.stderr)."""
+    ``progress``: a stream for one line per finished point (e.g. sys.stderr); ``command``: the
+    command line recorded in the metadata."""
     jobs = jobs or os.cpu_count() or 1
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ParameterError(f"--jobs = {jobs!r} must be an integer >= 1")
@@ -715,7 +726,8 @@ def run_sweep(sweep: Sweep, out=None, *, jobs=None, scheduler=None, resume=False
             writer.close()
     summary = summarize(sweep, rows)
     if out:
-        write_metadata(sweep, out, summary, jobs=jobs, scheduler=scheduler, wall=time.perf_counter() - tic)
+        write_metadata(sweep, out, summary, jobs=jobs, scheduler=scheduler, wall=time.perf_counter() - tic,
+                       command=command)
     return rows, summary
 
 
@@ -780,7 +792,7 @@ def write_metadata(sweep: Sweep, out, summary, **info):
     cfg = sweep.cfg
     meta = {
         "sweep": sweep.kind, "software": f"bowsynth {__version__}", "git": _git_version(),
-        "command": info.pop("command", None) or "bowsynth " + " ".join(sys.argv[1:]),
+        "command": info.pop("command", None),
         "models": list(sweep.models), "axes": {n: list(v) for n, v in sweep.axes}, "fixed": sweep.fixed,
         "base_params": cfg.base, "friction": cfg.friction, "start": cfg.start, "preset": cfg.preset,
         "scales": cfg.scales, "duration": cfg.duration, "window": cfg.window, "hold": cfg.hold,
@@ -866,7 +878,10 @@ def plot_sweep(sweep: Sweep, rows, summary, path):
                                s=30 if i == 0 else 14, label=f"{lab}" + (f" ({m})" if len(sweep.models) > 1 else ""))
         if sweep.kind == "map":
             _schelleng_overlay(ax, sweep, summary)
-        ax.set(xlabel=cx, ylabel=cy, title=f"{sweep.kind}: " + ", ".join(sweep.models))
+        unit = {"accel": " (m/s^2)" if sweep.cfg.scales else " (dimensionless)", "force_N": " (N)",
+                "position": " (bow-bridge / length)", "speed_m_s": ""}
+        ax.set(xlabel=cx + unit.get(cx, ""), ylabel=cy + unit.get(cy, ""),
+               title=f"{sweep.kind}: " + ", ".join(sweep.models) + (f" ({sweep.cfg.preset})" if sweep.cfg.preset else ""))
         if logx:
             ax.set_xscale("log")
         if _is_log(sweep.axes[1][1]):
@@ -1050,7 +1065,8 @@ def cmd_sweep(args) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ParameterError(f"--jobs = {args.jobs} must be >= 1")
     rows, summary = run_sweep(sweep, args.out, jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
-                              progress=None if args.quiet else sys.stderr)
+                              progress=None if args.quiet else sys.stderr,
+                              command="bowsynth " + " ".join(getattr(args, "argv", [])))
     if args.plot:
         plot_sweep(sweep, rows, summary, args.plot)
     if len(sweep.models) > 1 and sweep.kind != "hysteresis":

@@ -94,6 +94,7 @@ def test_guettler_labels():
     assert guettler_label(long_, P0, ms)[0] == "choked"
     assert guettler_label(np.arange(0.0, 80.0, 1.0), P0, ms)[0] == "multiple"
     assert guettler_label([1.0], P0, ms)[0] == "choked"
+    assert guettler_label([1.0], P0, ms, sliding=True)[0] == "multiple"
 
 
 def _flat_sweep(models=("exact",), steps=3):
