@@ -618,15 +618,20 @@ def _execute(fn, tasks, jobs, scheduler, on_result):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     import multiprocessing as mp
     ctx = mp.get_context("forkserver" if sys.platform != "win32" else "spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    try:
         futs = [ex.submit(fn, t) for t in tasks]
-        try:
-            for f in as_completed(futs):
-                on_result(f.result())
-        except BaseException:
-            for f in futs:
-                f.cancel()
-            raise
+        for f in as_completed(futs):
+            on_result(f.result())
+    except BaseException:
+        # interrupted or failed: drop the queued points and stop the running ones (the finished
+        # ones are in the CSV); the workers are this pool's own processes
+        procs = list(getattr(ex, "_processes", {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        raise
+    ex.shutdown()
 
 
 @dataclass

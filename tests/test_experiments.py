@@ -4,6 +4,7 @@ import csv
 import io
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -193,3 +194,33 @@ def test_cli_sweep_errors(tmp_path, capsys, argv, msg):
 def test_cli_help_says_coulomb_gives_no_note(capsys):
     assert cli.main(["sweep", "--help"]) == 0
     assert "Coulomb friction" in capsys.readouterr().out
+
+
+def test_cli_interrupt_keeps_finished_rows_and_resume_completes(tmp_path):
+    """Ctrl-C (SIGINT) mid-sweep: exit status 130, the finished points stay in the CSV, and
+    --resume computes only the others."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / "int.csv"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    cmd = [sys.executable, "-m", "bowsynth.cli", "sweep", "flattening", "--param", "mu", "--from", "0.2",
+           "--to", "1.2", "--steps", "40", "--duration", "600", "--jobs", "1", "--out", str(out)]
+    p = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    t0 = time.time()
+    while (not out.exists() or out.read_text().count("\n") < 3) and time.time() - t0 < 120:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=60)[1]
+    assert p.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "bowsynth: interrupted"
+    kept = out.read_text().count("\n") - 1
+    assert 2 <= kept < 40
+    r = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("] exact mu=") == 40 - kept
+    rows = list(csv.DictReader(open(out)))
+    assert len(rows) == 40 and len({r["mu"] for r in rows}) == 40
