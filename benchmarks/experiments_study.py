@@ -3,7 +3,7 @@
     PYTHONPATH=. python3 benchmarks/experiments_study.py            # everything (~5-10 min on 2 shared cores)
     PYTHONPATH=. python3 benchmarks/experiments_study.py flattening map   # some parts
 
-Parts: flattening, hysteresis, map, map_newton, attack, compare.  Each part runs the CLI
+Parts: analyze, flattening, hysteresis, map, map_newton, attack, compare.  Each part runs the CLI
 commands it prints (CSV + JSON in docs/figures/data/, PNG in docs/figures/), then, where a
 figure combines several sweeps or the doc needs a fitted number, makes it from the CSVs.
 A summary of the numbers quoted in the doc goes to docs/figures/data/summary.json.
@@ -24,7 +24,7 @@ from bowsynth import cli
 ROOT = Path(__file__).resolve().parents[1]
 FIG = ROOT / "docs" / "figures"
 DATA = FIG / "data"
-PARTS = ("flattening", "hysteresis", "map", "map_newton", "attack", "compare")
+PARTS = ("analyze", "flattening", "hysteresis", "map", "map_newton", "attack", "compare")
 
 
 def run(cmd: str):
@@ -56,6 +56,23 @@ def f(x):
 
 
 # ---------------------------------------------------------------------------
+
+def analyze(summary):
+    wav = DATA / "default.wav"
+    run(f"bowsynth render --duration 2 --out {rel(wav)} -f -q")
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        run(f"bowsynth analyze {rel(wav)} --f0 220 --plot {rel(FIG / 'analyze_default.png')}")
+    d = json.loads(buf.getvalue().splitlines()[-1])
+    tr = [p for p in d["pitch_track"] if p["cents"] is not None]
+    bowed = [p["cents"] for p in tr if 0.3 <= p["t_s"] <= 1.4]
+    free = [p["cents"] for p in tr if p["t_s"] >= 1.6]
+    summary["analyze"] = {"f0_hz": d["f0_hz"], "cents": d["cents"],
+                          "bowed_cents": [min(bowed), max(bowed)], "free_cents": [min(free), max(free)]}
+    wav.unlink()
+
 
 def flattening(summary):
     out = {}
@@ -229,7 +246,7 @@ def main(argv=None):
     DATA.mkdir(parents=True, exist_ok=True)
     sp = DATA / "summary.json"
     summary = json.loads(sp.read_text()) if sp.exists() else {}
-    fns = {"flattening": flattening, "hysteresis": hysteresis, "map": schelleng_map, "map_newton": map_newton,
+    fns = {"analyze": analyze, "flattening": flattening, "hysteresis": hysteresis, "map": schelleng_map, "map_newton": map_newton,
            "attack": attack, "compare": compare}
     for p in parts:
         fns[p](summary)

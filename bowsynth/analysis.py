@@ -501,7 +501,7 @@ def _plot_wav(path, x, fs, tt, ff, info):
         ax[2].set(ylabel=f"cents vs {ref:.2f} Hz (+ = flat)")
     ax[2].set(xlabel="time (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=72)
     plt.close(fig)
 
 
