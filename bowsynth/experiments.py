@@ -162,6 +162,8 @@ def resolve(cfg: Config, values: dict) -> tuple[dict, dict]:
                                  + (f", {', '.join(PHYSICAL)}" if cfg.scales else "")
                                  + (", accel" if cfg.kind == "attack" else ""))
     p["friction"] = fr
+    if cfg.scales is not None and cfg.model != "rom":
+        p["Gamma"] = 0.0             # instrument presets: EA is for the rom only (Preset.engine_params)
     from .params import StringParams
     StringParams.from_mapping(p)               # validate (one clear error)
     cols = {k: p[k] for k in ("mu", "v0", "xi", "beta", "Gamma")}
@@ -392,7 +394,9 @@ def hysteresis_task(task):
         else:
             if run is None:
                 run = _Run(cfg.model, p, cfg.dt)
-                if cfg.model == "rom":
+                if cfg.start == "helmholtz" and cfg.model == "exact" and p["Gamma"] == 0.0:
+                    write_helmholtz_exact(run.voice, p["mu"], p["v0"], p["xi"], p["friction"])
+                elif cfg.model == "rom":
                     run.advance(int(round(8.0 / max(p["beta"], 1e-6) / cfg.dt)))  # the ROM's slow first release
             n = int(round(cfg.hold / cfg.dt))
             ctrl = {k: p[k] for k in ("mu", "v0", "xi", "beta")}
@@ -956,9 +960,9 @@ def add_parser(sub):
     s.add_argument("kind", choices=SWEEPS)
     g = s.add_argument_group("axes")
     g.add_argument("--param", help="flattening/hysteresis: the swept parameter")
-    g.add_argument("--from", dest="lo", type=float)
-    g.add_argument("--to", dest="hi", type=float)
-    g.add_argument("--steps", type=int, default=10)
+    g.add_argument("--from", dest="lo", type=float, help="first value")
+    g.add_argument("--to", dest="hi", type=float, help="last value")
+    g.add_argument("--steps", type=int, default=10, help="number of values (default: %(default)s)")
     g.add_argument("--log", action="store_true", help="geometric grid")
     g.add_argument("--x", help="map/attack: NAME:FROM:TO:STEPS[:log]")
     g.add_argument("--y", help="map/attack: NAME:FROM:TO:STEPS[:log]")
@@ -968,7 +972,10 @@ def add_parser(sub):
     m.add_argument("--model", choices=MODELS, default="exact")
     m.add_argument("--compare", default=None, metavar="M1,M2,...", help="run each model (exact,rom,reference)")
     m.add_argument("--start", choices=STARTS, default=None,
-                   help="helmholtz (default for flattening and map) or rest (default for hysteresis, attack)")
+                   help="helmholtz: each point from the ideal Helmholtz motion of its own parameters, "
+                   "written into the state (exact with Gamma = 0, reference; rom and exact with Gamma > 0: "
+                   "a pre-roll from rest at a Helmholtz force, then a ramp to the point); default for "
+                   "flattening and map.  rest: from rest, the attack included (default for hysteresis, attack)")
     m.add_argument("--friction", choices=LAWS, default=None, help="friction law (Coulomb gives no note)")
     m.add_argument("--ratio", type=float, default=None, help="mu_d / mu_s (default 0.5)")
     m.add_argument("--vc", type=float, default=None, help="characteristic slip speed (default 0.05; m/s with "
@@ -1013,7 +1020,6 @@ def sweep_from_args(args) -> Sweep:
         cfg.friction = pre.params["friction"]
         cfg.f0_hz = pre.f0_hz
         if pre.kind == "instrument":
-            cfg.base["Gamma"] = 0.0 if args.model == "exact" else cfg.base["Gamma"]
             cfg.scales = {"T0": pre.T0, "c": pre.c, "L": pre.L, "mu_per_force": pre.mu_per_force,
                           "Z0": pre.T0 / pre.c, "mu_s": pre.physical["friction"]["static"]}
             vc_scale = pre.c
