@@ -257,7 +257,7 @@ def write_helmholtz_exact(voice, mu, v0, xi, friction):
     voice.xi[K.XI_KB:K.XI_KO + 1] = -1
     voice.xi[K.XI_BRANCH] = 0                        # stick (mid-stick at t = 0)
     d = mu * math.acos(voice.params.beta) / (math.pi * om)
-    voice.xf[K.XF_LAM] = min(1.0, F / (2.0 * d * mu) * mu) if d > 0 else 0.0
+    voice.xf[K.XF_LAM] = min(1.0, F / (2.0 * d)) if d > 0 else 0.0   # stick: lambda = w / d, w = F / 2
     voice.xf[K.XF_T] = 0.0
     voice.cidx[:] = -(1 << 60)
 
