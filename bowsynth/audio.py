@@ -1,5 +1,9 @@
 """Render a bowed note to an array or a WAV file.
 
+The block loop is :class:`bowsynth.driver.Driver`; the filters live in
+:mod:`bowsynth.dsp`, the WAV policy in :mod:`bowsynth.wavio` (their public
+names are re-exported here).
+
 The chain::
 
     controls (seconds, preset units) --ControlSet--> engine rows at fs*os   } block by
@@ -32,26 +36,26 @@ group delay removed), so the output starts at t = 0 like the engine.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
 from scipy import signal as sps
 
 from .controls import CONTROL_NAMES, ControlSet, as_curve, default_curves, load_control_file
+from .driver import Driver, NoteSource
+from .dsp import BODY_MODES, BodyFilter, Decimator, SosChain, decimation_filter  # noqa: F401 (re-exported)
 from .errors import ParameterError
 from .presets import Preset, load_preset
+from .wavio import (DEFAULT_SUBTYPE, SUBTYPES, _atomic_write, _jsonable, check_target,  # noqa: F401
+                    quantize, sidecar_path, write_wav)
 
 OUTPUTS = ("bridge_force", "contact_velocity", "friction")
-SUBTYPES = ("PCM_16", "PCM_24", "FLOAT")
 DEFAULT_FS = 48000
 DEFAULT_DURATION = 3.0
-DEFAULT_SUBTYPE = "PCM_24"
 DEFAULT_NORMALIZE_DB = -1.0
 DEFAULT_OVERSAMPLE = 2
 ALIAS_RATIO = 200.0              # internal rate >= 200 f0 (see antialias_oversampling)
@@ -59,133 +63,6 @@ MAX_OVERSAMPLE = 64
 MIN_DELAY = 5.0
 BLOCK = 4096                     # output samples per engine block
 
-#: Body filters: a first-order tilt (+6 dB/octave from ``tilt_hz[0]`` to
-#: ``tilt_hz[1]``: the radiated pressure follows the body's velocity rather
-#: than the bridge force, so it is brighter than the force's 1/k sawtooth), then
-#: a direct path plus a parallel bank of constant-peak band-pass biquads, one
-#: per mode (frequency Hz, Q, gain relative to the direct path).  The modes
-#: are typical values of the lowest "signature" modes from the
-#: violin-acoustics literature: the f-hole air mode A0, the corpus modes CBR,
-#: B1-, B1+, and the broad "bridge hill" (e.g. Woodhouse, "The acoustics of
-#: the violin: a review", Rep. Prog. Phys. 77 (2014) 115901; Bissinger's
-#: signature-mode surveys).  They describe no particular instrument; the
-#: cello set is the same pattern at the lower frequencies reported for
-#: cellos (A0 ~ 100 Hz, B1 modes ~ 170-220 Hz).  A sketch of a body, not a
-#: measured response.  The whole filter is scaled to unit gain at 1 kHz.
-BODY_MODES = {
-    "violin": {"tilt_hz": (250.0, 4000.0), "direct": 1.0, "modes": [
-        (275.0, 15.0, 0.8),     # A0 (f-hole air mode)
-        (405.0, 20.0, 0.4),     # CBR
-        (470.0, 25.0, 1.0),     # B1-
-        (540.0, 25.0, 1.0),     # B1+
-        (2500.0, 2.5, 0.8),     # bridge hill
-    ]},
-    "cello": {"tilt_hz": (100.0, 2000.0), "direct": 1.0, "modes": [
-        (100.0, 15.0, 0.8),     # A0
-        (145.0, 20.0, 0.4),     # CBR-like
-        (175.0, 25.0, 1.0),     # B1-
-        (220.0, 25.0, 1.0),     # B1+
-        (1000.0, 2.5, 0.8),     # bridge hill
-    ]},
-}
-
-
-# ---------------------------------------------------------------------------
-# streaming filters
-# ---------------------------------------------------------------------------
-def decimation_filter(os_factor: int, *, atten_db: float = 100.0) -> np.ndarray:
-    """Kaiser-window lowpass for decimating by ``os_factor``: cutoff at the output
-    Nyquist, transition +-0.0465 fs_out, length 2 os K + 1 (linear phase)."""
-    if os_factor == 1:
-        return np.ones(1)
-    width = 2 * 0.093 / os_factor          # transition 0.4535..0.5465 fs_out, in internal-Nyquist units
-    beta = sps.kaiser_beta(atten_db)
-    n_est = (atten_db - 7.95) / (2.285 * math.pi * width) + 1     # Kaiser's length estimate
-    k = int(math.ceil((n_est - 1) / (2 * os_factor)))
-    n = 2 * os_factor * k + 1
-    return sps.firwin(n, 1.0 / os_factor, window=("kaiser", beta))
-
-
-class Decimator:
-    """Streaming FIR decimation by an integer factor with the group delay removed.
-
-    Output sample m is sum_j h[j] x[m os + D - j], D = (len(h) - 1) / 2; the
-    input before the start is zero (the string at rest).  ``flush`` feeds the
-    D zeros that the last outputs need.
-    """
-
-    def __init__(self, os_factor: int, h: np.ndarray | None = None):
-        self.os = int(os_factor)
-        self.h = decimation_filter(self.os) if h is None else np.asarray(h, float)
-        self.D = (self.h.size - 1) // 2
-        self.buf = np.zeros(self.D)          # pending input, buf[0] = x[m_next os - D]
-
-    def process(self, x: np.ndarray) -> np.ndarray:
-        if self.os == 1:
-            return np.asarray(x, float)
-        b = np.concatenate((self.buf, x))
-        N = self.h.size
-        if b.size < N:
-            self.buf = b
-            return np.empty(0)
-        full = sps.oaconvolve(b, self.h, mode="valid") if b.size > 4 * N else \
-            np.convolve(b, self.h, mode="valid")
-        y = full[::self.os]
-        self.buf = b[y.size * self.os:]
-        return y
-
-    def flush(self) -> np.ndarray:
-        if self.os == 1:
-            return np.empty(0)
-        return self.process(np.zeros(self.D + self.os))
-
-
-class SosChain:
-    """Cascade of second-order sections with state carried between blocks."""
-
-    def __init__(self, sos: np.ndarray):
-        self.sos = np.atleast_2d(sos)
-        self.zi = np.zeros((self.sos.shape[0], 2))
-
-    def process(self, x):
-        y, self.zi = sps.sosfilt(self.sos, x, zi=self.zi)
-        return y
-
-
-class BodyFilter:
-    """Tilt, then a direct path plus a parallel bank of band-pass resonators (BODY_MODES)."""
-
-    def __init__(self, kind: str, fs: float):
-        if kind not in BODY_MODES:
-            raise ParameterError(f"body = {kind!r}; valid: none, {', '.join(BODY_MODES)}")
-        spec = BODY_MODES[kind]
-        f1, f2 = spec["tilt_hz"]
-        w1, w2 = 2 * math.pi * f1, 2 * math.pi * f2
-        bt, at = sps.bilinear([1.0 / w1, 1.0], [1.0 / w2, 1.0], fs=fs)
-        self.tilt = (bt, at)
-        self.direct = spec["direct"]
-        self.bank = []
-        for f, q, g in spec["modes"]:
-            if f < 0.45 * fs:
-                self.bank.append((g,) + tuple(sps.iirpeak(f, q, fs=fs)))
-        h = self.response(np.array([1000.0]), fs, scaled=False)
-        self.scale = 1.0 / abs(h[0])
-
-    def response(self, freqs, fs, *, scaled=True):
-        """Complex frequency response at ``freqs`` (Hz)."""
-        _, ht = sps.freqz(*self.tilt, worN=freqs, fs=fs)
-        h = np.full(freqs.shape, self.direct, dtype=complex)
-        for g, b, a in self.bank:
-            h = h + g * sps.freqz(b, a, worN=freqs, fs=fs)[1]
-        return ht * h * (self.scale if scaled else 1.0)
-
-    def process(self, x):
-        """Filter a whole signal (starting from rest)."""
-        xt = sps.lfilter(*self.tilt, x)
-        y = self.direct * xt
-        for g, b, a in self.bank:
-            y = y + g * sps.lfilter(b, a, xt)
-        return self.scale * y
 
 
 # ---------------------------------------------------------------------------
@@ -343,37 +220,12 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
 
     n_out = int(round(duration * fs))
     n_int = n_out * os_f
-    blk = BLOCK * os_f
-    pieces = []
-    evs = []
-    n_events = 0
-    n_slips = 0
-    sig_row = {"contact_velocity": 0, "friction": 1, "bridge_force": 2}[output]
     scale = {"contact_velocity": pre.c, "friction": pre.T0, "bridge_force": pre.T0}[output]
-    from .engine import CONTROL_ROWS
-    mu_row = CONTROL_ROWS["mu"]
-
-    t_engine = 0.0
-    for start in range(0, n_int, blk):
-        n = min(blk, n_int - start)
-        rows = ctl.block(start, n, voice.constant_controls(n))
-        t0 = time.perf_counter()
-        sig, ev = voice.process(n, rows)
-        t_engine += time.perf_counter() - t0
-        x = sig[sig_row] * scale
-        if output == "friction":
-            x = x * rows[mu_row]
-        n_events += ev.size
-        n_slips += int(np.count_nonzero(ev["kind"] == "slip"))
-        if keep_events:
-            evs.append(ev)
-        pieces.append(dec.process(x))
-        if progress is not None:
-            progress((start + n) / n_int)
-    pieces.append(dec.flush())
-    y = np.concatenate(pieces)[:n_out] if pieces else np.zeros(0)
+    src = NoteSource(voice, ctl, output, scale, keep_events=keep_events)
+    y = Driver(src, [dec]).run(n_int, BLOCK * os_f, progress)[0][:n_out]
     if y.size < n_out:
         y = np.concatenate((y, np.zeros(n_out - y.size)))
+    t_engine, n_events, n_slips, evs = src.t_engine, src.n_events, src.n_slips, src.events
     if hp is not None:
         y = hp.process(y)
     if bf is not None:
@@ -479,118 +331,3 @@ def render(preset="default", duration: float | None = None, *, fs: int = DEFAULT
     if out is not None:
         write_wav(out, r.samples, r.fs, subtype=subtype, overwrite=overwrite, seed=seed, info=r.info)
     return r.samples
-
-
-# ---------------------------------------------------------------------------
-# WAV writing
-# ---------------------------------------------------------------------------
-def sidecar_path(out) -> Path:
-    """The sidecar JSON of a WAV: ``note.wav`` -> ``note.wav.json``."""
-    p = Path(out)
-    return p.with_name(p.name + ".json")
-
-
-def check_target(out, overwrite: bool) -> Path:
-    """Raise ParameterError unless ``out`` is a writable .wav path that may be (over)written."""
-    p = Path(out)
-    if p.suffix.lower() != ".wav":
-        raise ParameterError(f"out = {str(out)!r}: the output must be a .wav file")
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise ParameterError(f"out = {str(out)!r}: folder {str(folder)!r} does not exist")
-    if not overwrite:
-        for q in (p, sidecar_path(p)):
-            if q.exists():
-                raise ParameterError(f"{q} exists; use --force (overwrite=True) to replace it")
-    if p.is_dir():
-        raise ParameterError(f"out = {str(out)!r} is a folder")
-    return p
-
-
-def quantize(x: np.ndarray, subtype: str, *, seed: int = 0) -> tuple[np.ndarray, int]:
-    """Samples for soundfile and the number of clipped samples.
-
-    PCM: clip to [-1, 1] (counted), TPDF dither of +-1 LSB for PCM_16 only
-    (seeded), round to integers (int16, or int32 with the 24 bits on top for
-    PCM_24).  FLOAT: float32, nothing clipped (overs kept, counted).
-    """
-    if subtype not in SUBTYPES:
-        raise ParameterError(f"subtype = {subtype!r}; valid: {', '.join(SUBTYPES)}")
-    over = int(np.count_nonzero(np.abs(x) > 1.0))
-    if subtype == "FLOAT":
-        return x.astype(np.float32), over
-    xc = np.clip(x, -1.0, 1.0)
-    if subtype == "PCM_16":
-        rng = np.random.default_rng(seed)
-        d = rng.random(x.size) - rng.random(x.size)          # TPDF, +-1 LSB
-        q = np.rint(xc * 32767.0 + d)
-        clipped = over + int(np.count_nonzero(np.abs(q) > 32767.0))   # dither past full scale
-        return np.clip(q, -32768, 32767).astype(np.int16), clipped
-    q = np.rint(xc * 8388607.0).astype(np.int32) << 8
-    return q, over
-
-
-def _atomic_write(path: Path, writer: Callable[[str], None]):
-    """Write through a temporary file in the target folder, renamed at the end."""
-    folder = path.parent if str(path.parent) else Path(".")
-    while True:                    # like mkstemp, but with the umask's permissions
-        tmp = str(folder / f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}.part")
-        try:
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            break
-        except FileExistsError:
-            continue
-    try:
-        writer(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def write_wav(out, samples: np.ndarray, fs: int, *, subtype: str = DEFAULT_SUBTYPE,
-              overwrite: bool = False, seed: int = 0, info: dict | None = None) -> dict:
-    """Write a mono WAV (explicit subtype) and its sidecar JSON; return the sidecar dict.
-
-    Samples beyond +-1 are clipped (PCM) and counted, never wrapped; 16 bit
-    gets seeded TPDF dither; 24 bit and float none.  Both files go through a
-    temporary file in the target folder; nothing is overwritten unless
-    ``overwrite``.
-    """
-    import soundfile as sf
-    p = check_target(out, overwrite)
-    data, clipped = quantize(np.asarray(samples, dtype=float), subtype, seed=seed)
-    meta = dict(info or {})
-    meta.update({"wav": p.name, "subtype": subtype, "clipped_samples": clipped if subtype != "FLOAT" else 0,
-                 "over_full_scale_samples": int(np.count_nonzero(np.abs(samples) > 1.0)),
-                 "dither": "TPDF +-1 LSB" if subtype == "PCM_16" else "none",
-                 "dither_seed": seed if subtype == "PCM_16" else None})
-
-    def w_wav(tmp):
-        sf.write(tmp, data, fs, subtype=subtype, format="WAV")
-
-    def w_json(tmp):
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(_jsonable(meta), f, indent=1, allow_nan=True)
-            f.write("\n")
-
-    _atomic_write(p, w_wav)
-    _atomic_write(sidecar_path(p), w_json)
-    return meta
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating,)):
-        x = float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
