@@ -1,6 +1,7 @@
 """The ``bowsynth`` command line.
 
 ``bowsynth render``   render a bowed note to a WAV file (+ sidecar JSON)
+``bowsynth midi``     render a MIDI file as a bowed-string performance (bowsynth.midi)
 ``bowsynth presets``  list the presets (name, description, key parameters)
 
 Exit status: 0 success, 1 a failure that is not the input's fault (the
@@ -97,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="overwrite an existing output file")
     a.add_argument("-q", "--quiet", action="store_true", help="no summary line")
     r.set_defaults(func=cmd_render)
+
+    from .midi import add_subparser as add_midi
+    add_midi(sub)
 
     ps = sub.add_parser("presets", help="list the presets", allow_abbrev=False,
                         description="List the presets: name, description, key parameters.")

@@ -1,0 +1,674 @@
+"""The MIDI performer and its streaming interface (what ``bowsynth midi`` renders through).
+
+:class:`MidiStream` accepts timestamped MIDI messages (``mido.Message``, with
+a sample offset inside the next block) and fills audio blocks of any size:
+``stream.process(frames, [(offset, msg), ...]) -> (frames, 2)``, or queue
+messages with :meth:`MidiStream.send` and pass :meth:`MidiStream.callback` to
+``sounddevice.OutputStream`` as is.  :func:`bowsynth.midi.render_midi` uses
+the same object, so an offline render and a live performance cannot differ.
+The output does not depend on the block sizes (bit for bit).
+
+The chain (one :class:`bowsynth.driver.Driver`): MIDI messages ->
+:class:`Performer` (channel state, the bowing model, an instrument per
+channel from :mod:`bowsynth.voicepool`, one exact voice per string, control
+rows per sample at ``fs * os``) -> two stereo buses (violin and cello bodies)
+-> :class:`~bowsynth.dsp.FirDecimator` -> body filters -> sum -> DC high-pass.
+The FIR makes the stream ``latency`` samples late (the decimation filter's
+half length); ``render_midi`` removes it.
+
+The bowing model (notes without bow controllers).  Key velocity k sets the
+stroke's dynamic factor d = 2^((k - 64) / 63) (k = 1: 0.5, pp; 64: 1, the
+preset's mezzo-forte; 127: 2, ff); the bow speed and the bow force are d
+times the string preset's (their ratio, which selects the regime, is kept;
+every bundled preset plays Helmholtz motion over d = 0.4 .. 2.5, flattening
+1 .. 3 cents, measured with ``render_full``).  The bow starts at the note-on
+sample: the force is applied in ``smooth`` (5 ms), the bow speed ramps from
+its current value over min(20 periods of the note, 0.12 s); strokes
+alternate down (+) / up (-) note by note.  A note that starts while another
+note of the channel is held (legato), or while CC68 is on and within 50 ms of
+the previous note-off, is slurred: the bow keeps its direction, force and
+speed and only the finger moves (a pitch ramp of ``smooth``); notes that start
+within 30 ms of each other are a chord (double stop: one stroke on
+neighbouring strings).  A repeated note re-bows.  Note-off lifts the bow
+(force 0 within ``smooth``) and the string rings freely.
+
+Controllers (:data:`MAPS`; a TOML map overrides them, see
+:func:`load_map`): once a channel sends its bow-velocity controller, that
+controller sets the bow speed (0 .. 2x the preset's, linear) for the
+channel from then on, the direction still alternating stroke by stroke; the
+bow-force controller likewise (0 .. 2x the preset's force); position: xi =
+0.06 .. 0.2 (linear, of the vibrating length); vibrato depth 0 .. 50 cents;
+vibrato rate 3 .. 9 Hz (default 5.5 Hz).  Pitch bend: +-range semitones,
+the range set by RPN 0 (coarse semitones + fine cents; default 2).  CC7
+volume and CC11 expression (unless mapped to the bow) scale the level by
+(v/127)^2 each (40 log10 dB, General MIDI); CC10 pans with the constant-power
+law; CC64 defers note-offs while down; CC121 resets the controllers of
+RP-015 (and the bow controllers back to the bowing model); CC123 releases
+every note; CC120 lifts every bow and fades the channel out in ``smooth``.
+Every control change is a linear ramp of ``smooth`` samples (5 ms) starting
+at its exact sample.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import signal as sps
+
+from .driver import Driver
+from .dsp import BodyFilterStream, FirDecimator
+from .errors import InputFileError, ParameterError
+from .voicepool import (R_GL, R_GR, R_MU, R_SEMI, R_V0, R_VDEPTH, R_VRATE, R_XI, InstrumentPool,
+                        INSTRUMENTS, MIN_SEMIS)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+SMOOTH_S = 0.005          # every controller ramp
+CHORD_S = 0.030           # note-ons closer than this are one stroke (double stop)
+LEGATO_GAP_S = 0.050      # CC68: a note-off waits this long for the next note before the bow lifts
+ATTACK_PERIODS = 20.0     # bow-speed ramp of a new stroke, in periods of the note ...
+ATTACK_MAX_S = 0.12       # ... at most this long
+IDLE_DB = -90.0           # a lifted string below this (re its peak) over one cell is put to rest
+CELL = 512                # internal samples per idle-check cell (fixed absolute grid)
+PERCUSSION = 9            # channel 10
+BUSES = ("violin", "cello")
+
+ROLES = ("bow_velocity", "bow_force", "position", "vibrato_depth", "vibrato_rate")
+#: controller maps: role -> source ("ccN", "pressure" = channel aftertouch)
+MAPS = {
+    "default": {"bow_velocity": "cc2", "bow_force": "cc16", "position": "cc4",
+                "vibrato_depth": "cc1", "vibrato_rate": "cc76"},
+    "stk": {"bow_velocity": "pressure", "bow_force": "cc2", "position": "cc4",
+            "vibrato_depth": "cc1", "vibrato_rate": "cc76"},
+}
+POSITION_RANGE = (0.06, 0.2)
+VIBRATO_DEPTH_MAX = 50.0
+VIBRATO_RATE_RANGE = (3.0, 9.0)
+BOW_MAX = 2.0             # controller 127 = this x the preset's bow speed / force
+
+
+def dynamic_factor(velocity: int) -> float:
+    """Bowing model: key velocity -> factor on the preset's bow speed and force."""
+    return 2.0 ** ((velocity - 64) / 63.0)
+
+
+def _source_ok(s) -> bool:
+    if s == "pressure":
+        return True
+    return isinstance(s, str) and s.startswith("cc") and s[2:].isdigit() and 0 <= int(s[2:]) <= 119
+
+
+def load_map(spec) -> dict:
+    """A controller map: a name in :data:`MAPS`, a mapping, or a TOML file with a table
+    ``[map]`` of role = source (``"cc2"``, ``"pressure"``); missing roles keep the default map's."""
+    if spec is None:
+        return dict(MAPS["default"])
+    if isinstance(spec, str) and spec in MAPS:
+        return dict(MAPS[spec])
+    where = "map"
+    if isinstance(spec, (str, Path)):
+        p = Path(spec)
+        where = str(p)
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except OSError as e:
+            raise InputFileError(f"{p}: cannot read the controller map: {e.strerror}") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise InputFileError(f"{p}: not a valid TOML controller map: {e}") from None
+        if set(data) - {"map"} or not isinstance(data.get("map", {}), dict):
+            raise InputFileError(f"{p}: a controller map holds one table [map] (role = source)")
+        spec = data.get("map", {})
+    if not isinstance(spec, dict):
+        raise ParameterError(f"map = {spec!r}: a name ({', '.join(MAPS)}), a mapping or a .toml file")
+    m = dict(MAPS["default"])
+    for k, v in spec.items():
+        if k not in ROLES:
+            raise InputFileError(f"{where}: unknown role {k!r}; known: {', '.join(ROLES)}")
+        if not _source_ok(v):
+            raise InputFileError(f"{where}: {k} = {v!r} must be 'ccN' (N in 0..119) or 'pressure'")
+        m[k] = v
+    srcs = list(m.values())
+    dup = sorted({s for s in srcs if srcs.count(s) > 1})
+    if dup:
+        raise InputFileError(f"{where}: source {dup[0]} drives two roles")
+    return m
+
+
+@dataclass
+class NoteRecord:
+    """One performed note (what the report is made of); positions in internal samples."""
+
+    channel: int
+    key: int
+    velocity: int
+    onset: int
+    string: object
+    played_key: int
+    direction: int
+    force: float                  # preset units (N)
+    speed: float                  # preset units (m/s)
+    slurred: bool = False
+    release: int | None = None    # note-off (after the sustain pedal)
+    bow_end: int | None = None    # the bow left this note (lifted, slurred on, or stolen)
+    bend: float = 0.0             # pitch bend at the onset, semitones
+    slips: list = field(default_factory=list)
+    bow_changes: list = field(default_factory=list)   # (pos, force, speed) from the onset on
+
+
+class _Channel:
+    def __init__(self, n: int):
+        self.n = n
+        self.pool: InstrumentPool | None = None
+        self.volume = 100
+        self.expression = 127
+        self.pan = 64
+        self.sustain = False
+        self.legato = False
+        self.bend = 0.0              # semitones
+        self.bend_value = 0
+        self.bend_range = 2.0
+        self.rpn = [127, 127]
+        self.direction = -1          # the first stroke flips it to +1 (down-bow)
+        self.cc = {}                 # role -> value 0..1 once received
+        self.held = {}               # key -> NoteRecord (held or sustained)
+        self.sustained = set()       # keys released while the pedal is down
+        self.last: NoteRecord | None = None
+        self.last_off = None
+
+    def level(self) -> tuple[float, float]:
+        g = (self.volume / 127.0) ** 2 * (self.expression / 127.0) ** 2
+        p = min(1.0, max(0.0, (self.pan - 1) / 126.0))
+        return g * math.cos(0.5 * math.pi * p), g * math.sin(0.5 * math.pi * p)
+
+
+class Performer:
+    """MIDI messages at absolute internal samples -> two stereo buses at ``fs * os``.
+
+    Parameters
+    ----------
+    fs_internal : int
+    plan : mapping channel (0-15) -> instrument name (``INSTRUMENTS``); channels
+        without an entry get ``default_instrument``.
+    cmap : controller map (:func:`load_map`).
+    """
+
+    channels = 2 * len(BUSES)
+
+    def __init__(self, fs_internal: int, *, plan=None, cmap=None, default_instrument: str = "violin",
+                 notices=None):
+        self.fs = int(fs_internal)
+        self.smooth = max(1, int(round(SMOOTH_S * self.fs)))
+        self.plan = dict(plan or {})
+        for ch, ins in self.plan.items():
+            if ins not in INSTRUMENTS:
+                raise ParameterError(f"instrument {ins!r} for channel {ch + 1}; valid: {', '.join(INSTRUMENTS)}")
+        if default_instrument not in INSTRUMENTS:
+            raise ParameterError(f"instrument {default_instrument!r}; valid: {', '.join(INSTRUMENTS)}")
+        self.default_instrument = default_instrument
+        self.cmap = load_map(cmap) if not isinstance(cmap, dict) else cmap
+        self.src_role = {v: k for k, v in self.cmap.items()}
+        self.ch = [_Channel(i) for i in range(16)]
+        self.queue = []            # heap of (abs pos, seq, kind, payload)
+        self.seq = 0
+        self.pos = 0               # absolute internal sample of the next block
+        self.notes: list[NoteRecord] = []
+        self.notices = notices if notices is not None else []
+        self._noticed = set()
+        self.thr = 10.0 ** (IDLE_DB / 20.0)
+        self._now = 0
+        self._quiet = 0
+
+    # -- input -------------------------------------------------------------------
+    def push(self, pos: int, msg, kind: str = "midi"):
+        """Queue a message for absolute internal sample ``pos`` (not in the past)."""
+        if pos < self.pos:
+            raise ParameterError(f"a MIDI message for sample {pos} arrived after it was rendered")
+        heapq.heappush(self.queue, (int(pos), self.seq, kind, msg))
+        self.seq += 1
+
+    def notice(self, key, text: str):
+        if key not in self._noticed:
+            self._noticed.add(key)
+            self.notices.append(text)
+
+    def pools(self):
+        return [c.pool for c in self.ch if c.pool is not None]
+
+    def _pool(self, c: _Channel) -> InstrumentPool:
+        if c.pool is None:
+            c.pool = InstrumentPool(self.plan.get(c.n, self.default_instrument), self.fs,
+                                    smooth=self.smooth, channel=c.n)
+        return c.pool
+
+    def quiet_since(self) -> int | None:
+        """The internal sample (a cell boundary) since which no string sounds, if nothing is queued."""
+        return self._quiet if not self.queue else None
+
+    # -- rendering -----------------------------------------------------------------
+    def block(self, n: int) -> np.ndarray:
+        out = np.zeros((self.channels, n))
+        a = 0
+        while a < n:
+            b = min(n, a + CELL - (self.pos + a) % CELL)
+            self._sub(a, b, out)
+            a = b
+            if (self.pos + a) % CELL == 0:
+                self._idle_check(self.pos + a)
+        self.pos += n
+        return out
+
+    def _sub(self, a: int, b: int, out: np.ndarray):
+        p0 = self.pos + a
+        while self.queue and self.queue[0][0] < self.pos + b:
+            pos, _, kind, msg = heapq.heappop(self.queue)
+            self._apply(pos - p0, pos, kind, msg)
+        m = b - a
+        for pool in self.pools():
+            bus = 2 * BUSES.index("cello" if pool.body == "cello" else "violin")
+            for s in pool.strings:
+                if not s.active:
+                    s.events = []
+                    continue
+                w = max(0, s.wake_at)
+                if w:
+                    s.events = [(e[0] - w, *e[1:]) for e in s.events]
+                s.wake_at = -1
+                rows, gains = s.rows(m - w)
+                t_a = s.voice.time
+                sig, ev = s.voice.process(m - w, rows)
+                x = sig[2] * s.pre.T0
+                if x.size:
+                    s.cell_hi = max(s.cell_hi, float(x.max()))
+                    s.cell_lo = min(s.cell_lo, float(x.min()))
+                    s.cell_gain = max(s.cell_gain, float(gains.max()))
+                out[bus, a + w:b] += x * gains[0]
+                out[bus + 1, a + w:b] += x * gains[1]
+                if s.note is not None and ev.size:
+                    t = ev["time"][ev["kind"] == "slip"]
+                    if t.size:
+                        dt = rows[3]
+                        start = t_a + np.concatenate(([0.0], np.cumsum(dt)))
+                        j = np.clip(np.searchsorted(start, t, side="right") - 1, 0, dt.size - 1)
+                        s.note.slips.extend((p0 + w + j + (t - start[j]) / dt[j]).tolist())
+
+    def _idle_check(self, at: int):
+        """At a cell boundary: a string whose bow is off and whose swing over the cell
+        (max - min, times its gain: the bridge force keeps a static offset that the
+        model's losses never remove) is below IDLE_DB of its largest swing goes to rest."""
+        for pool in self.pools():
+            for s in pool.strings:
+                if not s.active:
+                    continue
+                amp = (s.cell_hi - s.cell_lo) * s.cell_gain if s.cell_hi >= s.cell_lo else 0.0
+                s.peak = max(s.peak, amp)
+                if not s.bow_down and s.ramp[R_MU, 4] == 0.0 and amp <= self.thr * s.peak:
+                    if s.note is not None and s.note.bow_end is None:
+                        s.note.bow_end = at
+                    s.silence()
+                s.cell_hi, s.cell_lo, s.cell_gain = -np.inf, np.inf, 0.0
+        if any(s.active for p in self.pools() for s in p.strings):
+            self._quiet = None
+        elif self._quiet is None:
+            self._quiet = at
+
+    # -- MIDI semantics ------------------------------------------------------------
+    def _apply(self, rel: int, pos: int, kind: str, msg):
+        self._now = pos
+        if kind == "lift":                       # a CC68 note-off whose grace time ran out
+            rec = msg
+            s = rec.string
+            if s.note is rec and rec.key not in self.ch[rec.channel].held:
+                InstrumentPool.lift(s, rel)
+                rec.bow_end = pos
+            return
+        t = msg.type
+        if not hasattr(msg, "channel"):
+            return                               # sysex, meta, clock: nothing to play
+        c = self.ch[msg.channel]
+        if msg.channel == PERCUSSION:
+            if t == "note_on":
+                self.notice("drums", "channel 10 is percussion: its notes are skipped")
+            return
+        if t == "note_on" and msg.velocity > 0:
+            self._note_on(c, msg.note, msg.velocity, rel, pos)
+        elif t in ("note_off", "note_on"):
+            self._note_off(c, msg.note, rel, pos)
+        elif t == "control_change":
+            self._cc(c, msg.control, msg.value, rel, pos)
+        elif t == "pitchwheel":
+            c.bend_value = msg.pitch
+            self._set_bend(c, rel)
+        elif t == "aftertouch":
+            self._role_source(c, "pressure", msg.value, rel)
+        elif t == "program_change":
+            if c.pool is None and c.n not in self.plan:
+                from .midi import instrument_for_program
+                ins = instrument_for_program(msg.program, None)
+                if ins is not None:
+                    self.plan[c.n] = ins
+
+    def _set_bend(self, c, rel):
+        c.bend = c.bend_value / 8192.0 * c.bend_range
+        if c.pool:
+            for s in c.pool.strings:
+                if s.active and s.note is not None:
+                    s.set(rel, R_SEMI, self._semis(s, s.note.played_key, c))
+
+    @staticmethod
+    def _semis(s, played_key, c) -> float:
+        return max(MIN_SEMIS, played_key - s.open_key + c.bend)
+
+    def _wake(self, s, c, rel):
+        gl, gr = c.level()
+        s.init_ramps({R_XI: self._xi(s, c), R_VDEPTH: self._vib_depth(c), R_VRATE: self._vib_rate(c),
+                      R_GL: gl, R_GR: gr})
+        s.active = True
+        s.wake_at = rel
+        self._quiet = None
+
+    def _xi(self, s, c):
+        v = c.cc.get("position")
+        return s.params["xi"] if v is None else POSITION_RANGE[0] + (POSITION_RANGE[1] - POSITION_RANGE[0]) * v
+
+    def _vib_depth(self, c):
+        return VIBRATO_DEPTH_MAX * c.cc.get("vibrato_depth", 0.0)
+
+    def _vib_rate(self, c):
+        v = c.cc.get("vibrato_rate")
+        return 5.5 if v is None else VIBRATO_RATE_RANGE[0] + (VIBRATO_RATE_RANGE[1] - VIBRATO_RATE_RANGE[0]) * v
+
+    def _bow(self, s, c, vel):
+        """Force and speed (preset units) of a stroke on string s."""
+        d = dynamic_factor(vel)
+        f = c.cc.get("bow_force")
+        v = c.cc.get("bow_velocity")
+        force = s.pre.bow_force * (d if f is None else BOW_MAX * f)
+        speed = abs(s.pre.bow_speed) * (d if v is None else BOW_MAX * v)
+        return force, speed
+
+    def _end(self, rec, pos):
+        if rec is not None and rec.bow_end is None:
+            rec.bow_end = pos
+        if rec is not None and rec.release is None:
+            rec.release = pos
+
+    def _note_on(self, c, key, vel, rel, pos):
+        pool = self._pool(c)
+        played = key
+        while played < pool.lowest_key:
+            played += 12
+        if played != key:
+            self.notice(("low", c.n), f"channel {c.n + 1}: notes below the {pool.instrument}'s lowest "
+                        f"string are played octaves higher")
+        if key in c.held:                                  # repeated note while held: re-bow
+            old = c.held.pop(key)
+            c.sustained.discard(key)
+            self._end(old, pos)
+        held = sorted(c.held.values(), key=lambda r: r.onset)
+        recent = held[-1] if held else None
+        chord = recent is not None and pos - recent.onset <= CHORD_S * self.fs
+        prev = recent if recent is not None else c.last
+        legato_gap = c.last_off is not None and pos - c.last_off <= LEGATO_GAP_S * self.fs
+        slur = (not chord and prev is not None and prev.string.note is prev and prev.string.bow_down
+                and (recent is not None or (c.legato and legato_gap)))
+        if slur:
+            s, stolen = pool.choose(played, prefer=prev.string)
+        else:
+            s, stolen = pool.choose(played)
+        if s.note is not None and s.note is not prev:
+            old = s.note                                    # stolen, or still ringing: it ends here
+            self._end(old, pos)
+            if stolen and c.held.get(old.key) is old:
+                del c.held[old.key]
+                c.sustained.discard(old.key)
+        if slur:
+            direction = prev.direction
+            force, speed = prev.force, prev.speed
+            self._end_bow(prev, pos)
+        else:
+            if not chord:
+                c.direction = -c.direction
+            direction = c.direction if not chord else recent.direction
+            force, speed = self._bow(s, c, vel)
+        rec = NoteRecord(channel=c.n, key=key, velocity=vel, onset=pos, string=s, played_key=played,
+                         direction=direction, force=force, speed=speed, slurred=slur, bend=c.bend)
+        if not s.active:
+            self._wake(s, c, rel)
+            s.set(rel, R_SEMI, self._semis(s, played, c), 0)
+        else:
+            gl, gr = c.level()
+            s.set(rel, R_GL, gl)
+            s.set(rel, R_GR, gr)
+            s.set(rel, R_SEMI, self._semis(s, played, c))
+        same_bow = slur and prev.string is s
+        if not same_bow:
+            f_note = s.f0_hz * 2.0 ** ((played - s.open_key) / 12.0)
+            att = self.smooth if (slur or "bow_velocity" in c.cc) else \
+                int(round(min(ATTACK_PERIODS / f_note, ATTACK_MAX_S) * self.fs))
+            s.set(rel, R_MU, s.pre.mu_of(force))
+            s.set(rel, R_V0, direction * s.pre.v0_of(speed), att)
+        if slur and prev.string is not s and prev.string.note is prev:
+            InstrumentPool.lift(prev.string, rel)
+        s.note = rec
+        s.held = True
+        c.held[key] = rec
+        c.last = rec
+        rec.bow_changes.append((pos, force, speed))
+        self.notes.append(rec)
+
+    def _end_bow(self, rec, pos):
+        if rec.bow_end is None:
+            rec.bow_end = pos
+
+    def _note_off(self, c, key, rel, pos):
+        if key not in c.held:
+            return
+        if c.sustain:
+            c.sustained.add(key)
+            return
+        rec = c.held.pop(key)
+        c.sustained.discard(key)
+        if rec.release is None:
+            rec.release = pos
+        c.last_off = pos
+        s = rec.string
+        if s.note is rec:
+            if c.legato:
+                s.held = False
+                self.push(pos + int(round(LEGATO_GAP_S * self.fs)), rec, kind="lift")
+            else:
+                InstrumentPool.lift(s, rel)
+                rec.bow_end = pos
+
+    def _cc(self, c, cc, val, rel, pos):
+        src = f"cc{cc}"
+        if src in self.src_role:
+            self._role_source(c, src, val, rel)
+            return
+        if cc == 7:
+            c.volume = val
+            self._levels(c, rel)
+        elif cc == 11:
+            c.expression = val
+            self._levels(c, rel)
+        elif cc == 10:
+            c.pan = val
+            self._levels(c, rel)
+        elif cc == 64:
+            down = val >= 64
+            if c.sustain and not down:
+                c.sustain = False
+                for k in sorted(c.sustained):
+                    self._note_off(c, k, rel, pos)
+                c.sustained.clear()
+            c.sustain = down
+        elif cc == 68:
+            c.legato = val >= 64
+        elif cc in (101, 100):
+            c.rpn[0 if cc == 101 else 1] = val
+        elif cc in (6, 38) and c.rpn == [0, 0]:
+            whole = math.floor(c.bend_range + 1e-9)
+            cents = round((c.bend_range - whole) * 100)
+            if cc == 6:
+                whole = val
+            else:
+                cents = val
+            c.bend_range = whole + cents / 100.0
+            self._set_bend(c, rel)
+        elif cc == 121:
+            c.expression = 127
+            c.bend_value = 0
+            c.rpn = [127, 127]
+            c.cc = {}
+            c.legato = False
+            if c.sustain:
+                self._cc(c, 64, 0, rel, pos)
+            self._set_bend(c, rel)
+            self._levels(c, rel)
+            self._bow_update(c, rel, reset=True)
+        elif cc == 123:
+            for k in sorted(c.held):
+                self._note_off(c, k, rel, pos)
+        elif cc == 120:
+            for k in list(c.held):
+                rec = c.held.pop(k)
+                self._end(rec, pos)
+            c.sustained.clear()
+            if c.pool:
+                for s in c.pool.strings:
+                    if s.active:
+                        InstrumentPool.lift(s, rel)
+                        s.set(rel, R_GL, 0.0)
+                        s.set(rel, R_GR, 0.0)
+                        if s.note is not None:
+                            self._end(s.note, pos)
+
+    def _levels(self, c, rel):
+        gl, gr = c.level()
+        if c.pool:
+            for s in c.pool.strings:
+                if s.active:
+                    s.set(rel, R_GL, gl)
+                    s.set(rel, R_GR, gr)
+
+    def _role_source(self, c, src, val, rel):
+        role = self.src_role.get(src)
+        if role is None:
+            return
+        c.cc[role] = val / 127.0
+        if c.pool is None:
+            return
+        if role in ("bow_velocity", "bow_force"):
+            self._bow_update(c, rel)
+        else:
+            for s in c.pool.strings:
+                if s.active:
+                    if role == "position":
+                        s.set(rel, R_XI, self._xi(s, c))
+                    elif role == "vibrato_depth":
+                        s.set(rel, R_VDEPTH, self._vib_depth(c))
+                    else:
+                        s.set(rel, R_VRATE, self._vib_rate(c))
+
+    def _bow_update(self, c, rel, *, reset: bool = False):
+        """Bow controllers changed (or were reset): new force / speed on every bowed string."""
+        if c.pool is None:
+            return
+        for s in c.pool.strings:
+            rec = s.note
+            if s.active and rec is not None and s.bow_down and rec.bow_end is None:
+                force, speed = self._bow(s, c, rec.velocity)
+                if reset or "bow_force" in c.cc:
+                    s.set(rel, R_MU, s.pre.mu_of(force))
+                    rec.force = force
+                if reset or "bow_velocity" in c.cc:
+                    s.set(rel, R_V0, rec.direction * s.pre.v0_of(speed))
+                    rec.speed = speed
+                rec.bow_changes.append((self._now, rec.force, rec.speed))
+
+
+class MidiStream:
+    """Timestamped MIDI in, stereo audio blocks out (any block size; bit-identical).
+
+    Parameters
+    ----------
+    fs : int
+        Output sample rate.
+    oversample : int
+        The engine runs at ``fs * oversample`` (``render_midi`` chooses it from
+        the highest note; live: 2 up to ~A5, see :func:`bowsynth.midi.performance_oversampling`).
+    plan, cmap, default_instrument : see :class:`Performer`.
+    gain : float
+        Linear gain on the mix (newtons of bridge force -> full scale).
+    highpass : float
+        DC-blocking 2nd-order high-pass in Hz (0: off).
+    body : bool
+        Body filters on the buses (violin for violin/viola, cello for cello/bass).
+    """
+
+    def __init__(self, fs: int = 48000, *, oversample: int = 2, plan=None, cmap=None,
+                 default_instrument: str = "violin", gain: float = 1.0, highpass: float = 10.0,
+                 body: bool = True, notices=None):
+        if isinstance(fs, bool) or not isinstance(fs, (int, np.integer)) or not 8000 <= fs <= 384000:
+            raise ParameterError(f"fs = {fs!r} must be an integer sample rate in [8000, 384000] Hz")
+        if isinstance(oversample, bool) or not isinstance(oversample, (int, np.integer)) \
+                or not 1 <= oversample <= 64:
+            raise ParameterError(f"oversample = {oversample!r} must be an integer in [1, 64]")
+        self.fs, self.os = int(fs), int(oversample)
+        self.performer = Performer(self.fs * self.os, plan=plan, cmap=cmap,
+                                   default_instrument=default_instrument, notices=notices)
+        self.decimator = FirDecimator(self.os, Performer.channels)
+        self.latency = self.decimator.latency
+        self.bodies = [BodyFilterStream(b, self.fs, 2) for b in BUSES] if body else None
+        self.hp = sps.butter(2, highpass, "highpass", fs=self.fs, output="sos") if highpass > 0 else None
+        self.hp_zi = np.zeros((self.hp.shape[0], 2, 2)) if self.hp is not None else None
+        self.gain = float(gain)
+        self.driver = Driver(self.performer, self.decimator, self._post)
+        self.frames = 0            # output samples rendered so far
+        self.pending = []          # messages queued by send()
+
+    def _post(self, y: np.ndarray) -> np.ndarray:
+        if self.bodies is not None:
+            z = self.bodies[0].process(y[0:2]) + self.bodies[1].process(y[2:4])
+        else:
+            z = y[0:2] + y[2:4]
+        if self.hp is not None:
+            z, self.hp_zi = sps.sosfilt(self.hp, z, axis=1, zi=self.hp_zi)
+        return z * self.gain
+
+    def push(self, frame: int, msg):
+        """Queue a message for absolute output sample ``frame``."""
+        self.performer.push(int(frame) * self.os, msg)
+
+    def process(self, frames: int, messages=()) -> np.ndarray:
+        """Render the next ``frames`` samples; ``messages`` = [(offset in this block, mido.Message)].
+
+        Returns float64 ``(frames, 2)``.
+        """
+        for off, msg in messages:
+            if not 0 <= off < max(frames, 1):
+                raise ParameterError(f"message offset {off} is outside the block of {frames} samples")
+            self.push(self.frames + int(off), msg)
+        y = self.driver.step(frames * self.os) if frames else np.zeros((2, 0))
+        self.frames += frames
+        return y.T
+
+    def send(self, msg, offset: int = 0):
+        """Queue a message for the next :meth:`callback` block, ``offset`` samples into it."""
+        self.pending.append((offset, msg))
+
+    def callback(self, outdata, frames, time_info=None, status=None):
+        """sounddevice ``OutputStream`` callback: fill ``outdata`` (frames, channels)."""
+        msgs, self.pending = self.pending, []
+        y = self.process(frames, msgs)
+        if outdata.shape[1] == 1:
+            outdata[:, 0] = 0.5 * (y[:, 0] + y[:, 1])
+        else:
+            outdata[:, :2] = y
