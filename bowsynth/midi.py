@@ -408,7 +408,8 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     import mido
     for ch in sorted(plan):             # the file's end releases what is still held (and the pedal)
         for cc in (64, 123):
-            stream.push(score.end_sample, mido.Message("control_change", channel=ch, control=cc, value=0))
+            stream.push(score.end_sample, mido.Message("control_change", channel=ch, control=cc, value=0),
+                        last=True)
     if any(d.get("unterminated") for d in info.values()):
         notices.append("notes without a note-off are released at the end of the file")
     lat = stream.latency

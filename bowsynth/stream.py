@@ -226,11 +226,12 @@ class Performer:
         self._quiet = 0
 
     # -- input -------------------------------------------------------------------
-    def push(self, pos: int, msg, kind: str = "midi"):
-        """Queue a message for absolute internal sample ``pos`` (not in the past)."""
+    def push(self, pos: int, msg, kind: str = "midi", *, last: bool = False):
+        """Queue a message for absolute internal sample ``pos`` (not in the past); messages of
+        one sample run in the order they were pushed, those pushed with ``last`` after all others."""
         if pos < self.pos:
             raise ParameterError(f"a MIDI message for sample {pos} arrived after it was rendered")
-        heapq.heappush(self.queue, (int(pos), self.seq, kind, msg))
+        heapq.heappush(self.queue, (int(pos), self.seq + (1 << 62 if last else 0), kind, msg))
         self.seq += 1
 
     def notice(self, key, text: str):
@@ -643,9 +644,9 @@ class MidiStream:
             z, self.hp_zi = sps.sosfilt(self.hp, z, axis=1, zi=self.hp_zi)
         return z * self.gain
 
-    def push(self, frame: int, msg):
-        """Queue a message for absolute output sample ``frame``."""
-        self.performer.push(int(frame) * self.os, msg)
+    def push(self, frame: int, msg, *, last: bool = False):
+        """Queue a message for absolute output sample ``frame`` (see :meth:`Performer.push`)."""
+        self.performer.push(int(frame) * self.os, msg, last=last)
 
     def process(self, frames: int, messages=()) -> np.ndarray:
         """Render the next ``frames`` samples; ``messages`` = [(offset in this block, mido.Message)].
