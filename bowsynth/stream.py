@@ -23,7 +23,8 @@ times the string preset's (their ratio, which selects the regime, is kept;
 every bundled preset plays Helmholtz motion over d = 0.4 .. 2.5, flattening
 1 .. 3 cents, measured with ``render_full``).  The bow starts at the note-on
 sample: the force is applied in ``smooth`` (5 ms), the bow speed ramps from
-its current value over min(20 periods of the note, 0.12 s); strokes
+its current value over min(20 periods of the note, 0.12 s) (to the bowing
+model's speed or to the bow-velocity controller's, once it was sent); strokes
 alternate down (+) / up (-) note by note.  A note that starts while another
 note of the channel is held (legato), or while CC68 is on and within 50 ms of
 the previous note-off, is slurred: the bow keeps its direction, force and
@@ -451,8 +452,7 @@ class Performer:
         same_bow = slur and prev.string is s
         if not same_bow:
             f_note = s.f0_hz * 2.0 ** ((played - s.open_key) / 12.0)
-            att = self.smooth if (slur or "bow_velocity" in c.cc) else \
-                int(round(min(ATTACK_PERIODS / f_note, ATTACK_MAX_S) * self.fs))
+            att = self.smooth if slur else int(round(min(ATTACK_PERIODS / f_note, ATTACK_MAX_S) * self.fs))
             s.set(rel, R_MU, s.pre.mu_of(force))
             s.set(rel, R_V0, direction * s.pre.v0_of(speed), att)
         if slur and prev.string is not s and prev.string.note is prev:

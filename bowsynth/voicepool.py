@@ -60,6 +60,8 @@ MIN_SEMIS = -12.0   # lowest transposition of a string the delay lines hold (pit
 R_V0, R_MU, R_XI, R_SEMI, R_VDEPTH, R_VRATE, R_GL, R_GR, N_RAMP = range(9)
 # ramp state columns: start value, target, step, length, current value
 _S0, _TG, _K, _N, _CUR = range(5)
+_NO_INT = np.zeros(0, dtype=np.int64)
+_NO_FLOAT = np.zeros(0)
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -165,12 +167,13 @@ class StringVoice:
         rows = np.empty((K.N_CTRL, n))
         rows[:] = self.base[:, None]
         gains = np.empty((2, n))
-        ev = sorted(self.events, key=lambda e: e[0])       # stable: same-sample events keep their order
-        self.events = []
-        pos = np.array([e[0] for e in ev], dtype=np.int64)
-        ctl = np.array([e[1] for e in ev], dtype=np.int64)
-        tgt = np.array([e[2] for e in ev], dtype=float)
-        ln = np.array([e[3] for e in ev], dtype=float)
+        if self.events:
+            ev = np.array(sorted(self.events, key=lambda e: e[0]), dtype=float)   # stable sort
+            pos, ctl, tgt, ln = ev[:, 0].astype(np.int64), ev[:, 1].astype(np.int64), ev[:, 2], ev[:, 3]
+            self.events = []
+        else:
+            pos = ctl = _NO_INT
+            tgt = ln = _NO_FLOAT
         _fill_rows(self.ramp, pos, ctl, tgt, ln, n, 2.0 * self.f0_hz / self.fs, 1.0 / self.fs,
                    self.phase, rows, gains)
         return rows, gains
