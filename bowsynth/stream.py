@@ -413,6 +413,8 @@ class Performer:
             old = c.held.pop(key)
             c.sustained.discard(key)
             self._end(old, pos)
+            if old.string.note is old:
+                old.string.held = False                    # its string is free for the new stroke
         held = sorted(c.held.values(), key=lambda r: r.onset)
         recent = held[-1] if held else None
         chord = recent is not None and pos - recent.onset <= CHORD_S * self.fs

@@ -242,6 +242,14 @@ def test_legato_slurs_chords_double_stop_and_alternating_bows(tmp_path):
     assert len(by) == 6
 
 
+def test_repeated_note_rebows_the_same_string(tmp_path):
+    tr = [(0, prog(40)), (0, on(64)), (240, on(64)), (240, off(64)), (0, on(64)), (240, off(64))]
+    v = render_midi(midi_file(tmp_path / "rep.mid", [tr]), tail=0.2).notes
+    assert [n["string"] for n in v] == ["D4"] * 3 and not any(n["slurred"] for n in v)
+    assert [n["direction"] for n in v] == ["down", "up", "down"]
+    assert v[0]["bow_end_s"] == pytest.approx(0.25, abs=1e-12)
+
+
 def test_sustain_pedal_defers_note_off(tmp_path):
     tr = [(0, prog(40)), (0, cc(64, 127)), (0, on(62)), (240, off(62)), (240, cc(64, 0))]
     n = render_midi(midi_file(tmp_path / "sus.mid", [tr]), tail=0.2).notes[0]
@@ -377,3 +385,46 @@ def test_cli_missing_file_and_bad_map(tmp_path, capsys):
     rc, _, err = run_cli(["midi", str(p), "--map", str(tmp_path / "m.toml")], capsys)
     assert rc == 2 and "m.toml" in err and not (tmp_path / "x.wav").exists()
     assert math.isfinite(1.0)
+
+
+def test_cc68_legato_slurs_without_overlap_and_cc123_cc120_cc121(tmp_path):
+    tr = [(0, prog(40)), (0, cc(68, 127)),
+          (0, on(62)), (240, off(62)), (10, on(64)), (230, off(64)),     # CC68: slurred across a gap
+          (0, cc(68, 0)), (100, on(65)),
+          (240, cc(123, 0)),                                            # all notes off: released
+          (100, on(67)), (100, cc(120, 0)),                             # all sound off
+          (100, cc(2, 90)), (0, cc(121, 0)), (0, on(69)), (240, off(69))]
+    r = render_midi(midi_file(tmp_path / "cc.mid", [tr]), tail=0.3)
+    n = {x["key"]: x for x in r.notes}
+    assert n[64]["slurred"] and n[64]["direction"] == n[62]["direction"]
+    assert not n[65]["slurred"]
+    assert n[65]["release_s"] == pytest.approx((240 + 10 + 230 + 100 + 240) / 960, abs=1e-9)
+    assert n[67]["release_s"] == pytest.approx((820 + 100 + 100) / 960, abs=1e-9)
+    # CC121 reset the bow controllers: the last note uses the bowing model's speed again
+    assert n[69]["bow_velocity_m_s"] == pytest.approx(0.2 * dynamic_factor(80), rel=1e-12)
+
+
+def test_force_ramp_shows_hysteresis(tmp_path):
+    # constant bow speed, the force (CC16) ramped up and down: Helmholtz motion starts at a
+    # higher force than the one where it ends
+    ev = [(0, prog(40)), (0, cc(2, 64)), (0, cc(16, 2)), (0, on(62))]
+    steps = 100
+    for k in range(1, 2 * steps + 1):
+        v = 2 + 125 * (k / steps if k <= steps else 2 - k / steps)
+        ev.append((24, cc(16, round(v))))
+    ev.append((24, off(62)))
+    n = render_midi(midi_file(tmp_path / "ramp.mid", [ev]), tail=0.2).notes[0]
+    assert n["helmholtz_force_start"] > 2.0 * n["helmholtz_force_end"]
+    assert n["bow_force_max_N"] == pytest.approx(2 * 0.7, rel=1e-12)        # 2x violin_d's 0.7 N
+    assert n["bow_force_min_N"] == pytest.approx(2 * 2 / 127 * 0.7, rel=1e-12)
+
+
+def test_interrupt_leaves_no_file(tmp_path, capsys, monkeypatch):
+    p = midi_file(tmp_path / "i.mid", [[(0, on(62)), (480, off(62))]])
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(MidiStream, "process", interrupted)
+    rc, _, err = run_cli(["midi", str(p)], capsys)
+    assert rc == 130 and "interrupted" in err
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["i.mid"]
