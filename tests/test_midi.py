@@ -292,6 +292,31 @@ def test_stream_is_block_size_invariant_and_deterministic():
     assert np.array_equal(run([128]), ref)
 
 
+def test_strings_put_to_rest_and_woken_again_stay_block_size_invariant():
+    # a note decays below -90 dB (the string is reset and skipped), then the string is bowed again
+    msgs = [(0, on(62)), (4800, off(62)), (60000, on(62, 100)), (66000, off(62))]
+    total = 70000
+
+    def run(sizes):
+        st = MidiStream(FS, oversample=2, plan={0: "violin"}, body=False)
+        rest_seen = False
+        out, pos, k = [], 0, 0
+        while pos < total:
+            n = min(sizes[k % len(sizes)], total - pos)
+            k += 1
+            out.append(st.process(n, [(t - pos, m) for t, m in msgs if pos <= t < pos + n]))
+            pos += n
+            d = st.performer.ch[0].pool.strings[1]
+            rest_seen |= 5000 < pos < 60000 and not d.active
+        return np.concatenate(out), rest_seen
+
+    ref, rest = run([4096])
+    assert rest
+    for sizes in ([1000], [777, 129, 3]):
+        y, _ = run(sizes)
+        assert np.array_equal(y, ref)
+
+
 def test_render_midi_does_not_depend_on_its_block(tmp_path):
     tr = [(0, prog(40)), (0, on(62)), (200, cc(2, 90)), (200, off(62))]
     p = midi_file(tmp_path / "b.mid", [tr])
