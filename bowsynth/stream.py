@@ -77,7 +77,7 @@ LEGATO_GAP_S = 0.050      # CC68: a note-off waits this long for the next note b
 ATTACK_PERIODS = 20.0     # bow-speed ramp of a new stroke, in periods of the note ...
 ATTACK_MAX_S = 0.12       # ... at most this long
 IDLE_DB = -90.0           # a lifted string below this (re its peak) over one cell is put to rest
-CELL = 512                # internal samples per idle-check cell (fixed absolute grid)
+CELL = 2048               # internal samples per idle-check cell (fixed absolute grid)
 PERCUSSION = 9            # channel 10
 BUSES = ("violin", "cello")
 
