@@ -85,7 +85,6 @@ def test_tempo_map_from_any_track_is_integrated_exactly(tmp_path):
     want = [round(sec(t) * FS) for t in ticks]
     got = [e[0] for e in sc.events if e[3].type in ("note_on", "note_off")]
     assert got == want
-    assert want[-1] == round(Fraction(1, 1) * 0 + sec(1687) * FS)
     assert [seg[0] for seg in sc.tempo_map] == [0, 960, 1440]
 
 
@@ -409,7 +408,6 @@ def test_cli_missing_file_and_bad_map(tmp_path, capsys):
     (tmp_path / "m.toml").write_text("[map\n")
     rc, _, err = run_cli(["midi", str(p), "--map", str(tmp_path / "m.toml")], capsys)
     assert rc == 2 and "m.toml" in err and not (tmp_path / "x.wav").exists()
-    assert math.isfinite(1.0)
 
 
 def test_cc68_legato_slurs_without_overlap_and_cc123_cc120_cc121(tmp_path):
