@@ -23,7 +23,7 @@ times the string preset's (their ratio, which selects the regime, is kept;
 every bundled preset plays Helmholtz motion over d = 0.4 .. 2.5, flattening
 1 .. 3 cents, measured with ``render_full``).  The bow starts at the note-on
 sample: the force is applied in ``smooth`` (5 ms), the bow speed ramps from
-its current value over min(20 periods of the note, 0.12 s) (to the bowing
+its current value over min(20 periods of the note, 0.3 s) (to the bowing
 model's speed or to the bow-velocity controller's, once it was sent); strokes
 alternate down (+) / up (-) note by note.  A note that starts while another
 note of the channel is held (legato), or while CC68 is on and within 50 ms of
@@ -75,7 +75,7 @@ SMOOTH_S = 0.005          # every controller ramp
 CHORD_S = 0.030           # note-ons closer than this are one stroke (double stop)
 LEGATO_GAP_S = 0.050      # CC68: a note-off waits this long for the next note before the bow lifts
 ATTACK_PERIODS = 20.0     # bow-speed ramp of a new stroke, in periods of the note ...
-ATTACK_MAX_S = 0.12       # ... at most this long
+ATTACK_MAX_S = 0.3        # ... at most this long
 IDLE_DB = -90.0           # a lifted string below this (re its peak) over one cell is put to rest
 CELL = 2048               # internal samples per idle-check cell (fixed absolute grid)
 PERCUSSION = 9            # channel 10

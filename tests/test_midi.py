@@ -451,3 +451,11 @@ def test_interrupt_leaves_no_file(tmp_path, capsys, monkeypatch):
     rc, _, err = run_cli(["midi", str(p)], capsys)
     assert rc == 130 and "interrupted" in err
     assert sorted(q.name for q in tmp_path.iterdir()) == ["i.mid"]
+
+
+@pytest.mark.parametrize("program, key", [(42, 36), (43, 28), (41, 48)])
+def test_low_open_strings_speak_in_helmholtz_motion(tmp_path, program, key):
+    # cello C2, bass E1, viola C3 from the bowing model: the 20-period bow ramp (at most 0.3 s)
+    p = midi_file(tmp_path / "low.mid", [[(0, prog(program)), (0, on(key, 80)), (960, off(key))]])
+    n = render_midi(p, tail=0.1).notes[0]
+    assert n["regime"] == "helmholtz" and 0 < n["cents"] < 5 and n["attack_s"] < 0.2
