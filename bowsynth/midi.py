@@ -25,7 +25,8 @@ or the instrument of ``preset``.  Channel 10 is percussion and is skipped.
 
 The per-note report (:func:`analyse_note`): from the release ("slip") events
 of the note's string between its onset and the moment the bow left it.
-Intervals within 10 % of the nominal period give a reference period; an
+Each interval is divided by the nominal period at its start (the pitch bend
+in effect included); those within 10 % of 1 give a reference; an
 interval within 3 % of it is Helmholtz-like; runs of at least 5 such
 intervals are established Helmholtz motion.  ``regime``: ``helmholtz`` when
 the longest run covers at least half of the intervals of the note's second
@@ -266,8 +267,13 @@ def _runs(good: np.ndarray) -> list:
 
 
 def analyse_note(slips: np.ndarray, onset: float, end: float, f_nominal: float,
-                 bow_changes=()) -> dict:
-    """Regime, frequency, cents, attack of one bowed note (module docstring); times in s."""
+                 bow_changes=(), bend_changes=()) -> dict:
+    """Regime, frequency, cents, attack of one bowed note (module docstring); times in s.
+
+    ``f_nominal`` is the nominal frequency at the onset; ``bend_changes`` = [(t, semitones
+    relative to the onset)] moves it (each interval is compared with the nominal period
+    at its start); ``bow_changes`` = [(t, force, speed)].
+    """
     s = np.sort(np.asarray(slips, float))
     s = s[(s >= onset) & (s <= end)]
     out = {"releases": int(s.size), "f_measured_hz": None, "cents": None, "regime": "no_stick",
@@ -276,20 +282,25 @@ def analyse_note(slips: np.ndarray, onset: float, end: float, f_nominal: float,
     if s.size < 4:
         return out
     iv = np.diff(s)
-    P0 = 1.0 / f_nominal
-    near = iv[np.abs(iv / P0 - 1.0) < 0.1]
+    fn = np.full(iv.size, float(f_nominal))
+    if bend_changes:
+        tb = np.array([b[0] for b in bend_changes])
+        sb = np.array([b[1] for b in bend_changes])
+        fn = fn * 2.0 ** (sb[np.maximum(0, np.searchsorted(tb, s[:-1], side="right") - 1)] / 12.0)
+    r = iv * fn                                       # intervals in nominal periods
+    near = r[np.abs(r - 1.0) < 0.1]
     runs = []
     if near.size:
         Pref = float(np.median(near))
-        runs = [r for r in _runs(np.abs(iv / Pref - 1.0) < 0.03) if r[1] - r[0] >= 5]
+        runs = [q for q in _runs(np.abs(r / Pref - 1.0) < 0.03) if q[1] - q[0] >= 5]
     second = s[1:] > onset + 0.5 * (end - onset)
     n2 = max(1, int(np.count_nonzero(second)))
     if runs:
-        a, b = max(runs, key=lambda r: r[1] - r[0])
+        a, b = max(runs, key=lambda q: q[1] - q[0])
         period = (s[b] - s[a]) / (b - a)
         in2 = int(np.count_nonzero(second[a:b]))
         out["f_measured_hz"] = 1.0 / period
-        out["cents"] = 1200.0 * math.log2(f_nominal * period)
+        out["cents"] = 1200.0 * math.log2(float(np.sum(r[a:b])) / (b - a))
         out["attack_s"] = float(s[runs[0][0]] - onset)
         out["helmholtz_from_s"] = float(s[runs[0][0]])
         out["helmholtz_to_s"] = float(s[runs[-1][1]])
@@ -302,15 +313,15 @@ def analyse_note(slips: np.ndarray, onset: float, end: float, f_nominal: float,
         if in2 >= 0.5 * n2:
             out["regime"] = "helmholtz"
             return out
-    iv2 = iv[second] if np.count_nonzero(second) >= 4 else iv[-4:]
-    k = int(round(P0 / float(np.median(iv2))))
+    iv2 = r[second] if np.count_nonzero(second) >= 4 else r[-4:]
+    k = int(round(1.0 / float(np.median(iv2))))
     if k >= 2 and iv2.size >= 2 * k:
         sums = np.convolve(iv2, np.ones(k), mode="valid")
         if np.std(sums) / np.mean(sums) < 0.03:
             out["regime"] = "multi_slip"
             if out["f_measured_hz"] is None:
-                out["f_measured_hz"] = 1.0 / float(np.mean(sums))
-                out["cents"] = 1200.0 * math.log2(f_nominal * float(np.mean(sums)))
+                out["f_measured_hz"] = float(np.mean(fn)) / float(np.mean(sums))
+                out["cents"] = 1200.0 * math.log2(float(np.mean(sums)))
             return out
     out["regime"] = "raucous"
     return out
@@ -324,7 +335,8 @@ def note_report(rec, fs_int: int, end_pos: int) -> dict:
     rel = rec.release / fs_int if rec.release is not None else None
     f_nom = 440.0 * 2.0 ** ((rec.played_key + rec.bend - 69) / 12.0)
     changes = [(p / fs_int, f, v) for p, f, v in rec.bow_changes]
-    a = analyse_note(np.asarray(rec.slips) / fs_int, on, bow_end, f_nom, changes)
+    bends = [(p / fs_int, b - rec.bend) for p, b in rec.bend_changes]
+    a = analyse_note(np.asarray(rec.slips) / fs_int, on, bow_end, f_nom, changes, bends)
     forces = [c[1] for c in changes] or [rec.force]
     speeds = [c[2] for c in changes] or [rec.speed]
     return {"channel": rec.channel + 1, "key": rec.key, "played_key": rec.played_key,

@@ -161,6 +161,7 @@ class NoteRecord:
     bend: float = 0.0             # pitch bend at the onset, semitones
     slips: list = field(default_factory=list)
     bow_changes: list = field(default_factory=list)   # (pos, force, speed) from the onset on
+    bend_changes: list = field(default_factory=list)  # (pos, bend semitones) after the onset
 
 
 class _Channel:
@@ -362,6 +363,7 @@ class Performer:
             for s in c.pool.strings:
                 if s.active and s.note is not None:
                     s.set(rel, R_SEMI, self._semis(s, s.note.played_key, c))
+                    s.note.bend_changes.append((self._now, c.bend))
 
     @staticmethod
     def _semis(s, played_key, c) -> float:

@@ -355,6 +355,12 @@ def test_analyse_note_on_synthetic_release_trains():
     rnd = np.cumsum(np.random.default_rng(0).uniform(0.2, 1.5, 300)) / f
     assert analyse_note(rnd, 0.0, 1.0, f)["regime"] == "raucous"
     assert analyse_note(np.array([0.1, 0.2]), 0.0, 1.0, f)["regime"] == "no_stick"
+    # a bend of +1 semitone at 0.5 s: the nominal period follows it
+    f2 = f * 2 ** (1 / 12)
+    s1 = np.arange(100) / (f * 2 ** (-5 / 1200))
+    s2 = s1[-1] + np.arange(1, 120) / (f2 * 2 ** (-5 / 1200))
+    bent = analyse_note(np.concatenate((s1, s2)), 0.0, 1.2, f, bend_changes=[(s1[-1], 1.0)])
+    assert bent["regime"] == "helmholtz" and bent["cents"] == pytest.approx(5.0, abs=1e-6)
 
 
 def test_controller_maps(tmp_path):

@@ -91,10 +91,10 @@ def legato_bend():
     for i, (k, d) in enumerate(melody):
         ev += note(t, k, d + (30 if i < len(melody) - 1 else 0), 70)    # overlap: slurred
         t += d
-    glide = 720 + 240 + 240            # the long D5: glide up a semitone and back
+    d5 = 480 + 240 + 240               # the long D5 (720 ticks): glide up a semitone and back inside it
     for j in range(0, 241, 10):
-        ev.append((glide + 240 + j, mido.Message("pitchwheel", pitch=int(4096 * j / 240))))
-        ev.append((glide + 480 + j, mido.Message("pitchwheel", pitch=int(4096 * (1 - j / 240)))))
+        ev.append((d5 + 120 + j, mido.Message("pitchwheel", pitch=min(8191, int(4096 * j / 240)))))
+        ev.append((d5 + 360 + j, mido.Message("pitchwheel", pitch=int(4096 * (1 - j / 240)))))
     for j in range(0, 481, 20):        # vibrato fades in on the last note
         ev.append((t - 960 + j, cc(1, 100 * j / 480)))
     return ev
