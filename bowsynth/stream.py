@@ -428,7 +428,7 @@ class Performer:
             s, stolen = pool.choose(played, prefer=prev.string)
         else:
             s, stolen = pool.choose(played)
-        if s.note is not None and s.note is not prev:
+        if s.note is not None and not (slur and prev.string is s):
             old = s.note                                    # stolen, or still ringing: it ends here
             self._end(old, pos)
             if stolen and c.held.get(old.key) is old:

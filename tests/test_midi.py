@@ -465,3 +465,20 @@ def test_low_open_strings_speak_in_helmholtz_motion(tmp_path, program, key):
     p = midi_file(tmp_path / "low.mid", [[(0, prog(program)), (0, on(key, 80)), (960, off(key))]])
     n = render_midi(p, tail=0.1).notes[0]
     assert n["regime"] == "helmholtz" and 0 < n["cents"] < 5 and n["attack_s"] < 0.2
+
+
+def test_a_string_is_stolen_when_no_free_string_holds_the_note(tmp_path):
+    # G3, A3, B3 struck together: only the violin's G string holds them; each new note steals it
+    tr = [(0, prog(40)), (0, on(55)), (0, on(57)), (0, on(59)), (480, off(55)), (0, off(57)), (0, off(59))]
+    v = render_midi(midi_file(tmp_path / "steal.mid", [tr]), tail=0.1).notes
+    assert [n["string"] for n in v] == ["G3"] * 3
+    assert v[0]["bow_end_s"] == v[1]["bow_end_s"] == 0.0 and v[2]["bow_end_s"] == 0.5
+    assert v[2]["regime"] == "helmholtz"
+
+
+def test_44100_hz_and_dithered_16_bit_stereo(tmp_path, capsys):
+    p = midi_file(tmp_path / "s.mid", [[(0, prog(40)), (0, on(62)), (240, off(62))]])
+    rc, _, _ = run_cli(["midi", str(p), "--fs", "44100", "--subtype", "PCM_16", "--tail", "0.1", "-q"], capsys)
+    y, fs = sf.read(tmp_path / "s.wav", dtype="int16")
+    assert rc == 0 and fs == 44100 and y.shape == (round(0.35 * 44100), 2)
+    assert sf.info(tmp_path / "s.wav").subtype == "PCM_16"
