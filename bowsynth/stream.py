@@ -28,7 +28,11 @@ model's speed or to the bow-velocity controller's, once it was sent); strokes
 alternate down (+) / up (-) note by note.  A note that starts while another
 note of the channel is held (legato), or while CC68 is on and within 50 ms of
 the previous note-off, is slurred: the bow keeps its direction, force and
-speed and only the finger moves (a pitch ramp of ``smooth``); notes that start
+speed and only the finger moves (a pitch ramp of ``smooth``); a slur that
+crosses to another string lifts the bow from the old one and ramps its speed
+in on the new one like a stroke, without changing direction (with a 5 ms
+ramp 15 of 16 such crossings in a quartet landed in multiple slip or raucous
+motion, with the stroke's ramp 4 of 16); notes that start
 within 30 ms of each other are a chord (double stop: one stroke on
 neighbouring strings).  A repeated note re-bows.  Note-off lifts the bow
 (force 0 within ``smooth``) and the string rings freely.
@@ -456,7 +460,7 @@ class Performer:
         same_bow = slur and prev.string is s
         if not same_bow:
             f_note = s.f0_hz * 2.0 ** ((played - s.open_key) / 12.0)
-            att = self.smooth if slur else int(round(min(ATTACK_PERIODS / f_note, ATTACK_MAX_S) * self.fs))
+            att = int(round(min(ATTACK_PERIODS / f_note, ATTACK_MAX_S) * self.fs))
             s.set(rel, R_MU, s.pre.mu_of(force))
             s.set(rel, R_V0, direction * s.pre.v0_of(speed), att)
         if slur and prev.string is not s and prev.string.note is prev:
