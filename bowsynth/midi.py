@@ -219,8 +219,6 @@ def plan_instruments(score: Score, preset: str | None = None) -> tuple[dict, dic
         elif prog not in FIXED_PROGRAMS and prog not in STRING_PROGRAMS:
             notices.append(f"channel {ch + 1}: program {prog} is not a string program; played on the "
                            f"{ins}" + (" (--preset)" if preset is not None else " (fits its range)"))
-    if any(msg.channel == 9 and msg.type == "note_on" for _, _, _, msg in score.events):
-        notices.append("channel 10 is percussion: its notes are skipped")
     return plan, info, notices
 
 

@@ -146,8 +146,8 @@ def test_general_midi_file_with_drums_sysex_meta_and_a_missing_note_off(tmp_path
     p = midi_file(tmp_path / "gm.mid", [conductor, empty, strings, drums])
     plan, _, notices = plan_instruments(read_midi(p, FS))
     assert plan == {1: "cello"}
-    assert any("percussion" in n for n in notices)
     r = render_midi(p, tail=2.0)
+    assert sum("percussion" in n for n in r.notices) == 1
     assert [n["key"] for n in r.notes] == [50, 52]
     assert all(n["instrument"] == "cello" for n in r.notes)
     assert r.notes[1]["release_s"] is not None                    # released at the file's end
