@@ -51,7 +51,8 @@ law; CC64 defers note-offs while down; CC121 resets the controllers of
 RP-015 (and the bow controllers back to the bowing model); CC123 releases
 every note; CC120 lifts every bow and fades the channel out in ``smooth``.
 Every control change is a linear ramp of ``smooth`` samples (5 ms) starting
-at its exact sample.
+at its exact sample.  Polyphonic pressure, the effect sends (CC91/93) and the
+other controllers are read and ignored (no reverb or chorus here).
 """
 from __future__ import annotations
 
