@@ -6,13 +6,32 @@ Public entry points: :func:`render` (a bowed note as audio, from a preset),
 :mod:`bowsynth.theory` (the paper's closed forms, corrected),
 :mod:`bowsynth.friction` (friction laws and the contact problem),
 :mod:`bowsynth.reference` (independent reference solvers).
+
+The engine (numpy, scipy, numba) is imported on first use of these names, so
+``import bowsynth.cli`` is quick and the command line can report a Ctrl-C
+during start-up as one line.
 """
-from .audio import render
-from .engine import Result, Voice, simulate
-from .errors import BowsynthError, InputFileError, InstabilityError, ParameterError
-from .params import StringParams
+from .errors import (BowsynthError, BowsynthWarning, InputFileError, InstabilityError,
+                     OutputFileError, ParameterError)
 
 __version__ = "0.1.0"
 
-__all__ = ["BowsynthError", "InputFileError", "InstabilityError", "ParameterError", "Result",
-           "StringParams", "Voice", "render", "simulate"]
+_LAZY = {"render": "audio", "Result": "engine", "Voice": "engine", "simulate": "engine",
+         "StringParams": "params"}
+
+__all__ = ["BowsynthError", "BowsynthWarning", "InputFileError", "InstabilityError",
+           "OutputFileError", "ParameterError", "Result", "StringParams", "Voice", "render",
+           "simulate"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'bowsynth' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

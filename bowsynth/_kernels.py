@@ -1,8 +1,8 @@
 """numba kernels of the bowsynth engine: friction laws, the ``exact`` delay model
 and the ``rom`` reduced order model, sample loops without Python objects.
 
-All kernels are ``@njit(cache=True, _nrt=False)`` without ``fastmath`` (NaN
-checks must survive).  Without numba's reference-counting runtime no array
+All kernels are ``@njit(cache=CACHE, _nrt=False)`` (``CACHE``: see _jit) without
+``fastmath`` (NaN checks must survive).  Without numba's reference-counting runtime no array
 can be allocated inside a kernel (scratch arrays come from the caller), and
 passing arrays between kernels costs no atomic reference counts, which took
 40 % of the exact model's time.  Every jitted function of the engine lives
@@ -19,12 +19,16 @@ Conventions shared with :mod:`bowsynth.engine`:
 * event kinds: 0 = "stick" (slip -> stick), 1 = "slip" (stick -> slip),
   2 = "jump" (slip -> slip of the other sign);
 * control rows (``ctrl[k, n]`` holds the value for the step that starts at
-  sample n): see ``C_*`` below.
+  sample n): see ``C_*`` below;
+* failure codes returned by ``exact_process`` and ``rom_process`` instead of
+  an event count: ``ERR_*`` below (engine.Voice turns each into its error).
 """
 import math
 
 import numpy as np
 from numba import njit
+
+from ._jit import CACHE
 
 # control rows
 C_V0, C_MU, C_XI, C_DT, C_BETA, C_RATIO, C_VC, N_CTRL = 0, 1, 2, 3, 4, 5, 6, 7
@@ -32,6 +36,16 @@ C_V0, C_MU, C_XI, C_DT, C_BETA, C_RATIO, C_VC, N_CTRL = 0, 1, 2, 3, 4, 5, 6, 7
 LAW_COULOMB, LAW_HYPERBOLIC, LAW_EXPONENTIAL = 0, 1, 2
 BRANCH_FREE = 2
 EV_STICK, EV_SLIP, EV_JUMP = 0, 1, 2
+
+# failure codes (negative return values of the process kernels)
+ERR_SHORT_DELAY = -1    # exact: a delay line shorter than 4 samples
+ERR_EVENTS = -2         # more switches than the event buffer holds (8 per sample)
+ERR_NONFINITE = -3      # the state became non-finite
+ERR_TENSION = -4        # exact: the Kirchhoff-Carrier tension made a delay line too short
+ERR_WORK = -5           # exact: the tension shortens the lines so fast that the loss filters
+                        # are refitted nearly every sample (unbounded work)
+ERR_SUBSTEP = -6        # rom: more than ROM_MAX_EVENTS switches inside one substep
+ERR_KNOTS = -7          # rom: more switches in one sample than the harmonic modes' knots hold
 
 # reconstruction of the delay-line signal between cell averages
 RECON_CONSTANT, RECON_PPM = 0, 1
@@ -42,8 +56,9 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
 # (XF_C: wave speed sqrt(T) of the Kirchhoff-Carrier string; XF_PB, XF_PN, XF_PO: its read positions)
+# (XF_DEBT: refits forced by a shrinking delay, leaking REFIT_DEBT_DECAY per sample)
 (XF_LAM, XF_T, XF_D, XF_DB, XF_DN, XF_DO, XF_HSTAR, XF_GMIN, XF_LBETA, XF_LXI, XF_LDT,
- XF_C, XF_PB, XF_PN, XF_PO, XF_PREV) = range(16)
+ XF_C, XF_PB, XF_PN, XF_PO, XF_DEBT, XF_PREV) = range(17)
 XF_LEN = XF_PREV + N_CTRL
 # rows of the exact model's line buffer: outgoing cells, filtered cells, running sums
 # (L_SIG: the Kirchhoff-Carrier string's travel clock at each sample boundary)
@@ -54,12 +69,17 @@ T_BOXR, T_BOXH, T_ROWS = 3, 4, 7
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
 MAX_BOXES = 16
 T_CORE = 0.25      # time: longest core of the loss kernel (taps), the rest is boxes
+A_TINY = 1e-15     # samples: a loss kernel narrower than this is the identity (it differs from
+                   # it by ~A_TINY; below ~3e-17 1 - exp(-a pi) rounds to 0 and the Poisson
+                   # formulas lose every digit)
+REFIT_DEBT_MAX = 8.0        # loss refits forced by a shrinking delay: at most this many in a
+REFIT_DEBT_DECAY = 1.0 / 64  # burst, and one per 64 samples sustained (else ERR_WORK)
 
 GAUSS3_X = (0.1127016653792583, 0.5, 0.8872983346207417)
 GAUSS3_W = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def controls_changed(ctrl, s, xf, prev):
     """True when a control other than v0 differs at sample s from the values in xf[prev:]."""
     for k in range(1, N_CTRL):
@@ -71,7 +91,7 @@ def controls_changed(ctrl, s, xf, prev):
 # ---------------------------------------------------------------------------
 # friction laws (DESIGN.md section 3): lambda = sign(h) phi(|h|) in slip
 # ---------------------------------------------------------------------------
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fr_phi(h, law, r, vc):
     """phi(h) for h >= 0: 1 (Coulomb), r + (1-r) vc/(vc+h), r + (1-r) exp(-h/vc)."""
     if law == LAW_HYPERBOLIC:
@@ -81,7 +101,7 @@ def fr_phi(h, law, r, vc):
     return 1.0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fr_dphi(h, law, r, vc):
     """phi'(h) for h >= 0."""
     if law == LAW_HYPERBOLIC:
@@ -91,7 +111,7 @@ def fr_dphi(h, law, r, vc):
     return 0.0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fr_fold(d, law, r, vc):
     """Fold of the slip+ branch of the load line: (h*, g_min).
 
@@ -112,7 +132,7 @@ def fr_fold(d, law, r, vc):
     return hs, hs + d * fr_phi(hs, law, r, vc)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fr_slip_root(w, d, law, r, vc, hs):
     """Stable slip velocity h > h* with h + d phi(h) = w (requires w >= g_min)."""
     if law == LAW_COULOMB:
@@ -151,7 +171,7 @@ def fr_slip_root(w, d, law, r, vc, hs):
     return h
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fr_lambda(w, d, law, r, vc, hs, branch):
     """Friction lambda on a branch for the load-line value w (h = w - d lambda)."""
     if branch == 0:
@@ -161,7 +181,7 @@ def fr_lambda(w, d, law, r, vc, hs, branch):
     return -fr_phi(fr_slip_root(-w, d, law, r, vc, hs), law, r, vc)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fr_resolve(w, d, gmin, branch):
     """McIntyre-Woodhouse rule: the branch that holds at w, given the current one.
 
@@ -198,7 +218,7 @@ def fr_resolve(w, d, gmin, branch):
 # ---------------------------------------------------------------------------
 # exact (delay) model: finite-volume waveguide
 # ---------------------------------------------------------------------------
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def poisson_taps(a, m, theta1, out):
     """Loss taps: band-limited Poisson kernel of half-width ``a`` samples on |j| <= m.
 
@@ -232,7 +252,7 @@ def poisson_taps(a, m, theta1, out):
 SR_RATIO = 8.0   # jump / side variation above which a cell is read as holding a jump
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def recon_cell(buf, row, i, mask):
     """Reconstruction of cell i: (kind, p0, p1, p2, q0, q1, theta).
 
@@ -295,7 +315,7 @@ def recon_cell(buf, row, i, mask):
     return 0, vl, dv, 6.0 * a0 - 3.0 * (vl + vr), 0.0, 0.0, 0.0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def cell_value(kind, p0, p1, p2, q0, q1, th, u):
     if kind == 0:
         return p0 + u * (p1 + p2 * (1.0 - u))
@@ -304,7 +324,7 @@ def cell_value(kind, p0, p1, p2, q0, q1, th, u):
     return q0 + q1 * u
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     """Integral of the cell reconstruction from u = a to u = b (0 <= a <= b <= 1)."""
     if kind == 0:
@@ -319,7 +339,7 @@ def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     return acc
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def recon_value(buf, row, p, mask):
     """Point value of the reconstructed signal at position p."""
     f0 = math.floor(p)
@@ -327,7 +347,7 @@ def recon_value(buf, row, p, mask):
     return cell_value(k, a, b, c, d, e, t, p - f0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def first_crossing(w0, w1, c, thr, lo, up):
     """First theta in (lo, 1] where w(theta) = w0 + theta (w1 - w0) + c theta (1 - theta)
     crosses thr upwards (up = True) or downwards; 2.0 when it does not.
@@ -362,7 +382,7 @@ def first_crossing(w0, w1, c, thr, lo, up):
     return best
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     """Compute the loss-filtered cells y[k] = sum_j h_j x[k - j] for kdone < k <= k_hi."""
     for k in range(kdone + 1, k_hi + 1):
@@ -373,7 +393,7 @@ def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     return max(kdone, k_hi)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     """Cells of line q: y[k] = sum_j h_j x[k - j] + sum_b height_b sum_{|i| <= r_b} x[k - i].
 
@@ -402,14 +422,14 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     return max(kdone, k_hi)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def poisson_bl(a, j):
     """Band-limited Poisson kernel of half-width a (samples) at integer j."""
     sgn = -1.0 if (j % 2) != 0 else 1.0
     return a * (1.0 - sgn * math.exp(-a * math.pi)) / (math.pi * (a * a + j * j))
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def box_gain(rr, theta):
     """Frequency response of a box of real half-width rr on cells:
     sum_{|i| <= floor(rr)} x[k - i] + frac(rr) (x[k - floor(rr) - 1] + x[k + floor(rr) + 1])."""
@@ -420,13 +440,13 @@ def box_gain(rr, theta):
     return math.sin((r + 0.5) * theta) / math.sin(0.5 * theta) + 2.0 * fr * math.cos((r + 1) * theta)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def poisson_mass(a, t0, t1):
     """Integral of the Poisson kernel (a / pi) / (a^2 + t^2) from t0 to t1."""
     return (math.atan(t1 / a) - math.atan(t0 / a)) / math.pi
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def line_gain(taps, q, m, nbox, theta):
     """Frequency response of line q's loss filter (core taps and boxes) at theta (rad/sample)."""
     h = 0.0
@@ -437,7 +457,7 @@ def line_gain(taps, q, m, nbox, theta):
     return h
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def kernel_is_passive(taps, q, m, nbox):
     """Whether line q's loss filter (DC gain 1) keeps its gain below 1 at every frequency.
 
@@ -470,7 +490,7 @@ def kernel_is_passive(taps, q, m, nbox):
     return True
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
     """Loss filter of line q (0 bridge, 1 nut): the Poisson kernel of its own path.
 
@@ -567,7 +587,7 @@ W_SHAPE = (W_BPS + 1, max(N_FIT, MAX_BOXES + 1, 16))
 LOSS_REFIT = 1e-2   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fit_round_trip(a, theta1, taps, xi_, work):
     """Refit the nut line's core scale and box heights so that the round trip
     (bridge line x nut line) has the Poisson gain exp(-a k theta1) at the
@@ -661,7 +681,7 @@ def fit_round_trip(a, theta1, taps, xi_, work):
     return abs(x[0]) < 0.5 and kernel_is_passive(taps, 1, mn, nb)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work):
     """Derived coefficients of the exact model for the controls of sample n.
 
@@ -690,7 +710,7 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work):
     xf[XF_GMIN] = gm
     if min(math.floor(db), math.floor(dn), math.floor(do)) < 4.0:
         return False
-    if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
+    if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do) != 0:
         loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
         xf[XF_LBETA] = beta
         xf[XF_LXI] = xi
@@ -703,7 +723,7 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work):
     return True
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
     """Whether the loss filters must be refitted for these controls.
 
@@ -715,52 +735,53 @@ def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
     loss per round trip by 1 % of itself; delays, d and the friction folds
     are exact every sample).  A
     delay that became too short for the current kernel's look-ahead, or a
-    change to or from beta = 0, always refits.
+    change to or from beta = 0, always refits.  Returns 0 (no refit), 1 (the controls
+    moved) or 2 (a delay became too short for the current kernel).
     """
     lb = xf[XF_LBETA]
     lx = xf[XF_LXI]
     ld = xf[XF_LDT]
     if ld == 0.0 or (beta == 0.0) != (lb == 0.0):
-        return True
+        return 1
     if abs(beta - lb) > LOSS_REFIT * lb or abs(dt - ld) > LOSS_REFIT * ld \
             or abs(xi - lx) > LOSS_REFIT * min(lx, 1.0 - lx):
-        return True
+        return 1
     for q in range(3):
         delay = db if q == 0 else (dn if q == 1 else do)
         if xi_[XI_MB + q] > math.floor(delay) - 4.0:
-            return True
+            return 2
         if q < 2 and xi_[XI_NBOXB + q] > 0 and xi_[XI_REACHB + q] > math.floor(delay) - 5.0:
-            return True
-    return False
+            return 2
+    return 0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def truncated_loss(beta, om, dt, delay, mmax, theta1, taps, q, xi_):
     """Line q's loss as the Poisson kernel truncated to |j| <= ~6a (poisson_taps): the
     bridge-output read, and the lines without damping (then the identity)."""
     a = beta * delay / om
     m = 0
-    if a > 0.0:
+    if a > A_TINY:
         m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)), int(math.floor(delay)) - 4)
     poisson_taps(a, m, theta1, taps[q])
     xi_[XI_MB + q] = m
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     """Fit the loss filters of the bridge, nut and bridge-output lines (delays in samples).
 
     Each line gets its own path's Poisson kernel (line_loss; half-width
     beta * path / w'^2, in samples beta * delay / w'); the nut line then makes the
     round trip's gain exact at the low harmonics (fit_round_trip).  Without
-    damping every filter is the identity.
+    damping, or with kernels narrower than A_TINY samples, every filter is the identity.
     """
     theta1 = math.pi * om * dt
     truncated_loss(beta, om, dt, do, mmax, theta1, taps, 2, xi_)     # bridge output
     ok = False
-    if beta > 0.0:
-        aB = beta * db / om
-        aN = beta * dn / om
+    aB = beta * db / om
+    aN = beta * dn / om
+    if min(aB, aN) > A_TINY:
         hB = line_loss(aB, db, theta1, math.exp(-aB * theta1), dt, mmax, taps, 0, xi_)
         # the nut line makes the round trip's fundamental exact (unless the bridge
         # line's gain there is not positive: a kernel wider than the period allows)
@@ -778,7 +799,7 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
         xi_[XI_REACHN] = xi_[XI_MN]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def exact_prepare(buf, taps, xi_, q, need, n, mask):
     """Make the loss-filtered cells of line q available up to index ``need``."""
     if q < 2 and xi_[XI_NBOXB + q] > 0:
@@ -793,7 +814,7 @@ def exact_prepare(buf, taps, xi_, q, need, n, mask):
                                    xi_[XI_KB + q], mask)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def exact_value(buf, taps, xi_, q, p, n, mask):
     """Loss-filtered outgoing wave of line q (0 bridge, 1 nut, 2 bridge output) at the point p."""
     if xi_[XI_RECON] == RECON_CONSTANT:
@@ -806,7 +827,7 @@ def exact_value(buf, taps, xi_, q, p, n, mask):
     return recon_value(buf, L_YB + q, p, mask)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def fill_cell(buf, row, i, cells, j):
     """cells[j] <- reconstruction of cell i (kind, 6 coefficients) and its range (lo, hi)."""
     k, a, b, cc, d, e, t = recon_cell(buf, row, i, mask_of(buf))
@@ -829,12 +850,12 @@ def fill_cell(buf, row, i, cells, j):
     cells[j, 9] = hi
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def mask_of(buf):
     return buf.shape[1] - 1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def step_line(buf, taps, xi_, q, p0, n, mask, cells, cidx, bps, nbp):
     """Reconstruction of line q over the step [p0, p0 + 1]; returns (mean, nbp).
 
@@ -878,7 +899,7 @@ def step_line(buf, taps, xi_, q, p0, n, mask, cells, cidx, bps, nbp):
     return mean, nbp
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def line_range(cells, q, u0):
     """(lo, hi) bound of line q over the step (the range of the cells it touches)."""
     j0 = 2 * q
@@ -887,7 +908,7 @@ def line_range(cells, q, u0):
     return cells[j0, 8], cells[j0, 9]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def line_at(cells, q, th, right):
     """Reconstructed line q at theta inside the step.
 
@@ -913,7 +934,7 @@ def line_at(cells, q, th, right):
                       cells[j, 6], u)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
     """The wave arriving at the bridge at the point p (line 2, cells cached in cells[4:6])."""
     if p < -4.0:
@@ -933,7 +954,7 @@ def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
                       cells[4, 6], p - f0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def travel_clock(buf, k, mask):
     """Travel clock at sample boundary k: distance run by the waves since t = 0 in
     samples of the rest wave speed (before the start the string was at rest)."""
@@ -942,7 +963,7 @@ def travel_clock(buf, k, mask):
     return buf[L_SIG, k & mask]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def read_position(buf, mask, n, target, p_prev):
     """The fractional sample index p <= n with travel clock sigma(p) = target
     (sigma is linear between sample boundaries); searched from p_prev."""
@@ -958,7 +979,7 @@ def read_position(buf, mask, n, target, p_prev):
     return k + (target - s0) / (s1 - s0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def mirror_value(buf, row, k, ph, mask):
     """Line ``row`` between the centres of cells k and k + 1 (fraction ph); 0 before the start."""
     x0 = buf[row, k & mask] if k >= 0 else 0.0
@@ -966,7 +987,7 @@ def mirror_value(buf, row, k, ph, mask):
     return x0 + ph * (x1 - x0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def tension_integral(buf, mask, n, xi, db, dn, alpha):
     """I = int_0^1 (c u_x)^2 dx of the delay model's string at the start of step n.
 
@@ -1016,7 +1037,7 @@ def tension_integral(buf, mask, n, xi, db, dn, alpha):
     return acc
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def tension_pump(buf, mask, n, db, dn, e):
     """The parametric term of a time-varying wave speed, over one step.
 
@@ -1049,7 +1070,7 @@ def tension_pump(buf, mask, n, db, dn, e):
             buf[srow, (k + 1) & mask] = buf[srow, k & mask] + buf[row, k & mask]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work):
     """The Kirchhoff-Carrier string of section 5 in the delay model, for step n.
 
@@ -1064,8 +1085,10 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     (eq. NLS-innerBC: a force mu lambda makes a slope jump mu lambda / T;
     theory.d_pm with gamma' = mu / c^2), and the bridge force T u_x(0) = 2 c x the arriving
     wave.  The parametric term of a time-varying speed is tension_pump; the
-    loss filters keep the rest tension.  Returns False when a delay became
-    too short.
+    loss filters keep the rest tension.  Returns 0, or ERR_TENSION when a delay became
+    too short, ERR_WORK when the shrinking delays force loss refits faster than
+    REFIT_DEBT_DECAY per sample (each costs up to milliseconds: a run that would take
+    minutes per second of sound).
     """
     mu = ctrl[C_MU, s]
     xi = ctrl[C_XI, s]
@@ -1096,7 +1119,7 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     do = n - po
     xf[XF_C] = c
     if min(db, dn, do) < 4.0:
-        return False
+        return ERR_TENSION
     xf[XF_DB] = db
     xf[XF_DN] = dn
     xf[XF_DO] = do
@@ -1106,15 +1129,21 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     xf[XF_HSTAR] = hs
     xf[XF_GMIN] = gm
     xi_[XI_RECON] = RECON_PPM
-    if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
+    xf[XF_DEBT] = max(0.0, xf[XF_DEBT] - REFIT_DEBT_DECAY)
+    why = loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do)
+    if why != 0:
+        if why == 2:
+            xf[XF_DEBT] += 1.0
+            if xf[XF_DEBT] > REFIT_DEBT_MAX:
+                return ERR_WORK
         loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
         xf[XF_LBETA] = beta
         xf[XF_LXI] = xi
         xf[XF_LDT] = dt
-    return True
+    return 0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def end_step(buf, xf, xi_, n, mask, out_b, out_n, t_next):
     """Close step n: the outgoing cells (step means towards the bridge and the nut),
     their running sums, the sample count and the time."""
@@ -1126,7 +1155,7 @@ def end_step(buf, xf, xi_, n, mask, out_b, out_n, t_next):
     xf[XF_T] = t_next
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, ev_t, ev_k, ev_lb,
                   ev_la, mmax, bridge, gamma_):
     """Run the exact delay model for ``nsamp`` samples (one block).
@@ -1149,9 +1178,9 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
     bridge, T u_x(0) = 2 c x its velocity) or leave it 0.  ``gamma_`` > 0:
     the Kirchhoff-Carrier string (exact_tension, every step).
 
-    Returns the number of events recorded, or -1 on a too-short delay, -2 on
-    event-buffer overflow, -3 on a non-finite state, -4 on a delay made too
-    short by the Kirchhoff-Carrier tension.
+    Returns the number of events recorded, or a failure code: ERR_SHORT_DELAY,
+    ERR_EVENTS (event-buffer overflow), ERR_NONFINITE, ERR_TENSION, ERR_WORK
+    (exact_tension).
     """
     mask = buf.shape[1] - 1
     cap = ev_t.shape[0]
@@ -1162,15 +1191,16 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
         changed = n == 0 or controls_changed(ctrl, s, xf, XF_PREV)
         if changed:
             if not exact_coefs(ctrl, s, law, xf, xi_, taps, mmax, mask, work):
-                return -1
+                return ERR_SHORT_DELAY
             for k in range(N_CTRL):
                 xf[XF_PREV + k] = ctrl[k, s]
             for q in range(3):
                 cidx[q] = -(1 << 60)
         cfac = 1.0
         if gamma_ > 0.0:
-            if not exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work):
-                return -4
+            code = exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
+            if code != 0:
+                return code
             cfac = xf[XF_C]
         v0 = ctrl[C_V0, s]
         d = xf[XF_D]
@@ -1237,7 +1267,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
                             if ta >= 1.0:
                                 break
                     if not (math.isfinite(w_first) and math.isfinite(lam_int)):
-                        return -3
+                        return ERR_NONFINITE
                     w_end = v0 + line_at(cells, 0, 1.0, False) + line_at(cells, 1, 1.0, False)
                     xf[XF_LAM] = fr_lambda(w_end, d, law, r, vc, hs, br)
                     out[0, s] = v0 - w_first + d * lam_first
@@ -1277,7 +1307,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
                 wq = v0 + line_at(cells, 0, tm, True) + line_at(cells, 1, tm, True)
                 wb = v0 + line_at(cells, 0, tb, False) + line_at(cells, 1, tb, False)
             if not (math.isfinite(wa) and math.isfinite(wq) and math.isfinite(wb)):
-                return -3
+                return ERR_NONFINITE
             if d == 0.0:
                 # bow lifted (mu = 0): the string rings freely, no contact
                 br = BRANCH_FREE
@@ -1291,7 +1321,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
             nb = fr_resolve(wa, d, gm, br)
             if nb != br and br != BRANCH_FREE:
                 if ne >= cap:
-                    return -2
+                    return ERR_EVENTS
                 ev_t[ne] = t0 + th * dts
                 ev_k[ne] = EV_STICK if nb == 0 else (EV_SLIP if br == 0 else EV_JUMP)
                 ev_lb[ne] = xf[XF_LAM]
@@ -1335,7 +1365,7 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
                     break
                 we = wa + z_e * dw + cq * z_e * (1.0 - z_e)
                 if ne >= cap:
-                    return -2
+                    return ERR_EVENTS
                 ev_t[ne] = t0 + (th + z_e * span) * dts
                 ev_k[ne] = EV_STICK if nxt == 0 else EV_SLIP
                 ev_lb[ne] = fr_lambda(we, d, law, r, vc, hs, br)
@@ -1374,7 +1404,7 @@ GL8_W = (0.1012285362903763, 0.2223810344533745, 0.3137066458778873, 0.362683783
          0.3626837833783620, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def s3_sum(xi):
     """S3 = sum_{k>=2} sin^2(k pi xi) / (k^3 pi): 4096 terms plus the tail's mean 1/(4 K^2 pi).
 
@@ -1390,7 +1420,7 @@ def s3_sum(xi):
     return (acc + 0.25 / (kmax + 0.5) ** 2) / math.pi
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_coefs(ctrl, s, law, gamma_, eps, cf):
     mu = ctrl[C_MU, s]
     xi = ctrl[C_XI, s]
@@ -1415,7 +1445,7 @@ def rom_coefs(ctrl, s, law, gamma_, eps, cf):
         cf[CF_GMIN] = gm
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_gamma(lam, cf):
     """gamma(lambda): real root of p g^3 + g = lambda mu (eq. NLS gammaEquation)."""
     p = cf[CF_P]
@@ -1428,20 +1458,20 @@ def rom_gamma(lam, cf):
     return g
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_c2(y1, g, cf):
     """Corrected c^2 = 1 + Gamma/2 (q gamma^2 + pi^2 ybar1^2 / 2) (eq. NLS-FinalWaveSpeed, corrected)."""
     return 1.0 + 0.5 * cf[CF_GAMMA] * (cf[CF_Q] * g * g + 0.5 * math.pi * math.pi * y1 * y1)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_gap_density(c2, beta):
     """c^2 arccos(beta/c) / (pi sqrt(c^2 - beta^2)): d_pm = gamma' times this (eq. NLS-dPlusMinus)."""
     c = math.sqrt(c2)
     return c2 * math.acos(beta / c) / (math.pi * math.sqrt(c2 - beta * beta))
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_integrals(y1, g, cf):
     """Load-line integrals at fixed ybar1 from lambda = 0 to gamma(lambda) = g.
 
@@ -1479,12 +1509,12 @@ def rom_integrals(y1, g, cf):
     return half * D, half * Y2, half * dD, half * dY
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_lam_from_gamma(g, cf):
     return g * (1.0 + cf[CF_P] * g * g) / cf[CF_MU]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_dpm(y1, lam, cf):
     """d_pm(ybar1, lambda) = gamma' c^2 arccos(beta/c) / (pi sqrt(c^2 - beta^2)) (eq. NLS-dPlusMinus)."""
     g = rom_gamma(lam, cf)
@@ -1492,7 +1522,7 @@ def rom_dpm(y1, lam, cf):
     return gp * rom_gap_density(rom_c2(y1, g, cf), cf[CF_BETA])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_stick_lambda(w, y1, cf):
     """lambda with D(lambda) = w on the stick branch (h = 0)."""
     d0 = rom_dpm(y1, 0.0, cf)
@@ -1509,7 +1539,7 @@ def rom_stick_lambda(w, y1, cf):
     return rom_lam_from_gamma(g, cf)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_slip_residual(x, w, y1, sgn, law, cf):
     """F(x) = x + sgn D(sgn phi(x)) - sgn w and F'(x) = 1 + d_pm phi'(x) (x = |h|)."""
     la = sgn * fr_phi(x, law, cf[CF_R], cf[CF_VC])
@@ -1519,7 +1549,7 @@ def rom_slip_residual(x, w, y1, sgn, law, cf):
     return F, dF
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_slip_h(w, y1, sgn, law, cf):
     """Slip velocity x = |h| of the stable intersection: x + sgn D(sgn phi(x)) = sgn w.
 
@@ -1577,7 +1607,7 @@ def rom_slip_h(w, y1, sgn, law, cf):
     return x
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_fold(y1, law, cf):
     """(h*, g_min): fold of the slip+ branch in the load-line coordinate w = h + D(lambda)."""
     r = cf[CF_R]
@@ -1605,7 +1635,7 @@ def rom_fold(y1, law, cf):
     return hs, hs + D
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_lambda(y, br, v0, law, cf):
     """lambda slaved to the load-line coordinate w = v0 - s1 ytilde2 + kappatilde on branch br."""
     if cf[CF_MU] == 0.0 or br == BRANCH_FREE:
@@ -1617,7 +1647,7 @@ def rom_lambda(y, br, v0, law, cf):
     return br * fr_phi(x, law, cf[CF_R], cf[CF_VC])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_physical(y, lam, cf):
     """(ybar2, kappa) from the load-line coordinates (ytilde2, kappatilde) and lambda."""
     D, Y2, _a, _b = rom_integrals(y[0], rom_gamma(lam, cf), cf)
@@ -1626,7 +1656,7 @@ def rom_physical(y, lam, cf):
     return y2, kap
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_rhs(y, br, v0, law, cf, dy):
     """Right-hand side of the ROM in load-line coordinates; returns lambda.
 
@@ -1657,7 +1687,7 @@ def rom_rhs(y, br, v0, law, cf, dy):
     return lam
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_event(y, br, v0, law, cf):
     """Event function of branch br, positive while it holds (linear in w for Gamma = 0).
 
@@ -1674,7 +1704,7 @@ def rom_event(y, br, v0, law, cf):
     return br * w - gm
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_rk4(y, br, v0, law, cf, hstep, k1, k2, k3, k4, tmp, out):
     """One classical Runge-Kutta step of length hstep from y (k1 = f(y) given)."""
     for i in range(3):
@@ -1690,13 +1720,13 @@ def rom_rk4(y, br, v0, law, cf, hstep, k1, k2, k3, k4, tmp, out):
         out[i] = y[i] + hstep * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_is_linear(br, law, cf):
     """The ROM is a linear ODE in (ybar1, ytilde2, kappatilde) on stick and on Coulomb slip at Gamma = 0."""
     return cf[CF_GAMMA] == 0.0 and cf[CF_MU] > 0.0 and (br == 0 or (law == LAW_COULOMB and br != BRANCH_FREE))
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_matrix(br, cf, M):
     """Z' = M Z for Z = (ybar1, ytilde2, kappatilde, 1, v0) on a linear branch (Gamma = 0).
 
@@ -1729,7 +1759,7 @@ def rom_matrix(br, cf, M):
         M[2, 3] = -se * d * br
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def expm5(A, h, out, tmp, term):
     """exp(A h) of a 5x5 matrix: scaling and squaring with an 18-term Taylor series."""
     nrm = 0.0
@@ -1770,14 +1800,14 @@ def expm5(A, h, out, tmp, term):
                 out[i, j] = tmp[i, j]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_linear_step(y, v0, P, out):
     """out = the (ybar1, ytilde2, kappatilde) part of P (y, 1, v0)."""
     for i in range(3):
         out[i] = P[i, 0] * y[0] + P[i, 1] * y[1] + P[i, 2] * y[2] + P[i, 3] + P[i, 4] * v0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_next_branch(y, br, v0, law, cf):
     """Branch after the current one ends at an event (McIntyre-Woodhouse)."""
     w = v0 - cf[CF_S1] * y[1] + y[2]
@@ -1786,7 +1816,7 @@ def rom_next_branch(y, br, v0, law, cf):
     return 0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def mode_propagator(w2, b, h, out, j):
     """Propagator of z'' + 2 b z' + w2 z = 0 over h (underdamped): out[0:4, j] = [[a, b], [c, d]]."""
     wd = math.sqrt(w2 - b * b)
@@ -1799,7 +1829,7 @@ def mode_propagator(w2, b, h, out, j):
     out[3, j] = e * (co - b / wd * si)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def modes_piece(zm, phi, use_cached, h, l0, l1, force_scale, cf, c2):
     """Advance the string's modes k = 2, 3, ... over h with lambda linear from l0 to l1.
 
@@ -1829,7 +1859,7 @@ def modes_piece(zm, phi, use_cached, h, l0, l1, force_scale, cf, c2):
         zm[1, j] = phi[2, j] * e0 + phi[3, j] * e1 + zpd
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def modes_sample(zm, phi_dt, phi_tmp, kt, kl, nk, dts, cf, c2):
     """Advance the modes over one sample along the knots (kt, kl) of lambda(t)."""
     mu = cf[CF_MU]
@@ -1844,12 +1874,16 @@ def modes_sample(zm, phi_dt, phi_tmp, kt, kl, nk, dts, cf, c2):
             modes_piece(zm, phi_tmp, False, h, kl[q], kl[q + 1], mu, cf, c2)
 
 
+ROM_MAX_EVENTS = 16     # switches located inside one substep
+ROM_MAX_KNOTS = 40      # knots of lambda(t) per sample for the harmonic modes (work rows 20, 21)
+
+
 def rom_work_shape(n_modes):
     """Shape of rom_process's scratch array for ``n_modes`` harmonic modes."""
-    return (35, max(n_modes, 40))
+    return (35, max(n_modes, ROM_MAX_KNOTS))
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=CACHE, _nrt=False)
 def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt, lin, lin_h, work,
                 out, ev_t, ev_k, ev_lb, ev_la):
     """Run the section-5 ROM for ``nsamp`` samples (one block).
@@ -1863,7 +1897,10 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     substep, the substep is redone exactly to the event, the branch switches
     (lambda jumps along the load line where the friction law folds: w is
     continuous, lambda re-slaves to the new branch), and the substep goes on.
-    Returns the number of events, -2 on overflow, -3 on a non-finite state.
+    Returns the number of events, or a failure code: ERR_EVENTS (overflow),
+    ERR_NONFINITE, ERR_SUBSTEP (more than ROM_MAX_EVENTS switches in one substep: a
+    chattering contact), ERR_KNOTS (more switches in one sample than the modes' knot
+    list holds).
 
     ``zm`` (2, K) holds the string's modes k = 2 .. K+1 driven by the ROM's
     friction force (the normal-bundle modes z of x = W(y, lambda) + z written
@@ -1879,8 +1916,8 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     Plin = work[10:15, :5]
     etmp = work[15:20, :5]
     eterm = work[30:35, :5]
-    kt = work[20, :40]
-    kl = work[21, :40]
+    kt = work[20, :ROM_MAX_KNOTS]
+    kl = work[21, :ROM_MAX_KNOTS]
     c2_dt = -1.0
     k1 = work[22, :3]
     k2 = work[23, :3]
@@ -1936,7 +1973,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
             lam_new = rom_lambda(y, nb, v0, law, cf)
             if nb != br and br != BRANCH_FREE:
                 if ne >= cap:
-                    return -2
+                    return ERR_EVENTS
                 ev_t[ne] = t0
                 ev_k[ne] = EV_STICK if nb == 0 else (EV_SLIP if br == 0 else EV_JUMP)
                 ev_lb[ne] = lam
@@ -1973,7 +2010,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
         for sub in range(nsub):
             tau = 0.0
             guard = 0
-            while tau < hs and guard < 16:
+            while tau < hs and guard < ROM_MAX_EVENTS:
                 guard += 1
                 step = hs - tau
                 rom_rhs(y, br, v0, law, cf, k1)
@@ -2031,23 +2068,27 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                 nb = rom_next_branch(y, br, v0, law, cf)
                 la = rom_lambda(y, nb, v0, law, cf)
                 if ne >= cap:
-                    return -2
+                    return ERR_EVENTS
                 ev_t[ne] = t0 + sub * hs + tau + th * step
                 ev_k[ne] = EV_STICK if nb == 0 else EV_SLIP
                 ev_lb[ne] = lb
                 ev_la[ne] = la
                 ne += 1
-                if nk < 38:
+                if nk < ROM_MAX_KNOTS - 2:
                     kt[nk] = sub * hs + tau + th * step
                     kl[nk] = lb
                     kt[nk + 1] = kt[nk]
                     kl[nk + 1] = la
                     nk += 2
+                elif nm > 0:
+                    return ERR_KNOTS
                 br = nb
                 tau += th * step
+            if tau < hs:
+                return ERR_SUBSTEP
             for i in range(3):
                 if not math.isfinite(y[i]):
-                    return -3
+                    return ERR_NONFINITE
         xi_[RI_BRANCH] = br
         xf[RF_L] = rom_lambda(y, br, v0, law, cf)
         if nm > 0:
@@ -2057,7 +2098,25 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
             modes_sample(zm, phi_dt, phi_tmp, kt, kl, nk, dts, cf, c2)
             for j in range(nm):
                 if not math.isfinite(zm[0, j]):
-                    return -3
+                    return ERR_NONFINITE
         xi_[RI_N] = n + 1
         xf[RF_T] = t0 + dts
     return ne
+
+
+@njit(cache=CACHE, _nrt=False)
+def control_bounds(ctrl, n, lo, hi):
+    """Row-wise minimum and maximum of ctrl[:, :n] (both NaN where a row holds a NaN)."""
+    for k in range(ctrl.shape[0]):
+        a = math.inf
+        b = -math.inf
+        for i in range(n):
+            x = ctrl[k, i]
+            if x != x:
+                a = x
+                b = x
+                break
+            a = min(a, x)
+            b = max(b, x)
+        lo[k] = a
+        hi[k] = b

@@ -35,7 +35,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -44,7 +46,8 @@ import numpy as np
 from scipy import signal as sps
 
 from .controls import CONTROL_NAMES, ControlSet, as_curve, default_curves, load_control_file
-from .errors import ParameterError
+from .errors import BowsynthWarning, OutputFileError, ParameterError
+from .validate import choice, clip, integer, number
 from .presets import Preset, load_preset
 
 OUTPUTS = ("bridge_force", "contact_velocity", "friction")
@@ -58,6 +61,8 @@ ALIAS_RATIO = 200.0              # internal rate >= 200 f0 (see antialias_oversa
 MAX_OVERSAMPLE = 64
 MIN_DELAY = 5.0
 BLOCK = 4096                     # output samples per engine block
+MAX_QUIET_GAIN_DB = 60.0         # a normalisation gain above this is reported (a nearly silent note)
+MAX_SEED = 2 ** 63 - 1
 
 #: Body filters: a first-order tilt (+6 dB/octave from ``tilt_hz[0]`` to
 #: ``tilt_hz[1]``: the radiated pressure follows the body's velocity rather
@@ -251,9 +256,9 @@ def _resolve_curves(preset: Preset, duration: float, fs: float, controls, contro
             duration = fdur
     if duration is None:
         duration = DEFAULT_DURATION
-    if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
-            or not (0.0 < duration <= 3600.0) or not math.isfinite(duration):
-        raise ParameterError(f"duration = {duration!r} must be in (0, 3600] seconds")
+    duration = number(duration, "duration", 0.0, 3600.0, True, False, what="seconds")
+    if round(duration * fs) < 1:
+        raise ParameterError(f"duration = {duration:g} s is shorter than half a sample at {fs} Hz")
     if controls:
         if not isinstance(controls, Mapping):
             raise ParameterError("controls must be a mapping name -> curve")
@@ -286,30 +291,22 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     from . import __version__          # here, not at import: __init__ may import this module
     t_start = time.perf_counter()
     pre = load_preset(preset)
-    if isinstance(fs, bool) or not isinstance(fs, (int, np.integer)) or not 8000 <= fs <= 384000:
-        raise ParameterError(f"fs = {fs!r} must be an integer sample rate in [8000, 384000] Hz")
-    fs = int(fs)
+    fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
     model = pre.model if model is None else model
-    if model not in ("exact", "rom"):
-        raise ParameterError(f"model = {model!r}; valid: exact, rom")
-    if output not in OUTPUTS:
-        raise ParameterError(f"output = {output!r}; valid: {', '.join(OUTPUTS)}")
+    choice(model, "model", ("exact", "rom"))
+    choice(output, "output", OUTPUTS)
     if gain is not None:
         normalize = None                     # a fixed gain replaces the normalisation
-    if normalize is not None and not (-120.0 <= normalize <= 0.0):
-        raise ParameterError(f"normalize = {normalize!r} must be a peak in [-120, 0] dBFS")
-    if gain is not None and not (-300.0 <= gain <= 300.0):
-        raise ParameterError(f"gain = {gain!r} must be in [-300, 300] dB")
-    if not (isinstance(highpass, (int, float)) and 0.0 <= highpass < 0.2 * fs):
-        raise ParameterError(f"highpass = {highpass!r} must be in [0, {0.2 * fs:g}) Hz (0 = off)")
-    if not (isinstance(smooth, (int, float)) and 0.0 <= smooth <= 0.1):
-        raise ParameterError(f"smooth = {smooth!r} must be in [0, 0.1] s")
-    for nm, v in (("attack", attack), ("release", release)):
-        if v is not None and not (isinstance(v, (int, float)) and 0.0 <= v <= 3600.0):
-            raise ParameterError(f"{nm} = {v!r} must be in [0, 3600] s")
+    if normalize is not None:
+        normalize = number(normalize, "normalize", -120.0, 0.0, what="sample peak in dBFS")
+    if gain is not None:
+        gain = number(gain, "gain", -300.0, 300.0, what="dB")
+    highpass = number(highpass, "highpass", 0.0, 0.2 * fs, False, True, what="Hz, 0 = off")
+    smooth = number(smooth, "smooth", 0.0, 0.1, what="seconds")
+    attack = None if attack is None else number(attack, "attack", 0.0, 3600.0, what="seconds")
+    release = None if release is None else number(release, "release", 0.0, 3600.0, what="seconds")
     body = ("none" if pre.paper else pre.body) if body is None else body
-    if body != "none" and body not in BODY_MODES:
-        raise ParameterError(f"body = {body!r}; valid: none, {', '.join(BODY_MODES)}")
+    choice(body, "body", ("none",) + tuple(BODY_MODES))
 
     curves, duration = _resolve_curves(pre, duration, fs, controls, control_file, attack, release)
     cs_probe = ControlSet(curves, pre, fs)
@@ -389,6 +386,13 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         g_db = (normalize - _db(peak_raw)) if peak_raw > 0 else 0.0
     else:
         g_db = 0.0
+    if peak_raw == 0.0:
+        warnings.warn("the output is all zero (silent): the bow never set the string moving "
+                      "(check v0, the force and the position)", BowsynthWarning, stacklevel=2)
+    elif normalize is not None and g_db > MAX_QUIET_GAIN_DB:
+        warnings.warn(f"normalising to {normalize:g} dBFS takes a gain of {g_db:+.1f} dB (raw peak "
+                      f"{peak_raw:.3g}): the signal is nearly silent (check v0, the force and the "
+                      "position)", BowsynthWarning, stacklevel=2)
     y = y * 10.0 ** (g_db / 20.0)
     elapsed = time.perf_counter() - t_start
     info = {
@@ -471,6 +475,7 @@ def render(preset="default", duration: float | None = None, *, fs: int = DEFAULT
     if normalize is not None and gain is not None:
         normalize = None
     if out is not None:
+        integer(seed, "seed", 0, MAX_SEED, what="dither seed")
         check_target(out, overwrite)
     r = render_full(preset, duration, fs=fs, model=model, controls=controls,
                     control_file=control_file, output=output, oversample=oversample, body=body,
@@ -491,20 +496,37 @@ def sidecar_path(out) -> Path:
 
 
 def check_target(out, overwrite: bool) -> Path:
-    """Raise ParameterError unless ``out`` is a writable .wav path that may be (over)written."""
+    """Raise OutputFileError unless ``out`` is a .wav path whose WAV, sidecar and temporary
+    names are legal in a writable folder and may be (over)written: an existing file or
+    symlink (dangling too) needs ``overwrite``, a folder in the way is always refused."""
     p = Path(out)
     if p.suffix.lower() != ".wav":
-        raise ParameterError(f"out = {str(out)!r}: the output must be a .wav file")
+        raise OutputFileError(f"out = {clip(out, 200)!r}: the output must be a .wav file")
     folder = p.parent if str(p.parent) else Path(".")
     if not folder.is_dir():
-        raise ParameterError(f"out = {str(out)!r}: folder {str(folder)!r} does not exist")
-    if not overwrite:
-        for q in (p, sidecar_path(p)):
-            if q.exists():
-                raise ParameterError(f"{q} exists; use --force (overwrite=True) to replace it")
-    if p.is_dir():
-        raise ParameterError(f"out = {str(out)!r} is a folder")
+        raise OutputFileError(f"out = {clip(out, 200)!r}: folder {clip(folder, 200)!r} does not exist")
+    name_max = _name_max(folder)
+    for q in (p, sidecar_path(p)):
+        if len(os.fsencode(q.name)) > name_max:
+            raise OutputFileError(f"out = {clip(out, 200)!r}: the name {clip(q.name)!r} is longer than "
+                                  f"the folder allows ({name_max} bytes; the sidecar adds '.json')")
+        if q.is_dir():
+            raise OutputFileError(f"{clip(q, 200)} is a folder; choose another output name")
+        if not overwrite and os.path.lexists(q):
+            raise OutputFileError(f"{clip(q, 200)} exists; use --force (overwrite=True) to replace it")
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError as e:
+        raise OutputFileError(f"out = {clip(out, 200)!r}: cannot write in folder {clip(folder, 200)!r}: "
+                              f"{e.strerror or type(e).__name__}") from None
     return p
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return 255
 
 
 def quantize(x: np.ndarray, subtype: str, *, seed: int = 0) -> tuple[np.ndarray, int]:
@@ -533,8 +555,13 @@ def quantize(x: np.ndarray, subtype: str, *, seed: int = 0) -> tuple[np.ndarray,
 def _atomic_write(path: Path, writer: Callable[[str], None]):
     """Write through a temporary file in the target folder, renamed at the end."""
     folder = path.parent if str(path.parent) else Path(".")
+    name_max = _name_max(folder)
     while True:                    # like mkstemp, but with the umask's permissions
-        tmp = str(folder / f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}.part")
+        tail = f".{os.getpid()}.{os.urandom(4).hex()}.part"
+        stem = "." + path.name
+        while len(os.fsencode(stem + tail)) > name_max:    # never longer than a legal name
+            stem = stem[:-1]
+        tmp = str(folder / (stem + tail))
         try:
             os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
             break
@@ -561,6 +588,7 @@ def write_wav(out, samples: np.ndarray, fs: int, *, subtype: str = DEFAULT_SUBTY
     ``overwrite``.
     """
     import soundfile as sf
+    integer(seed, "seed", 0, MAX_SEED, what="dither seed")
     p = check_target(out, overwrite)
     data, clipped = quantize(np.asarray(samples, dtype=float), subtype, seed=seed)
     meta = dict(info or {})

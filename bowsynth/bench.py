@@ -17,7 +17,9 @@ import time
 import numpy as np
 from numba import njit
 
+from ._jit import CACHE
 from .engine import Voice
+from .validate import integer, number
 
 FS = 48000.0
 F0 = 220.0
@@ -25,7 +27,7 @@ DEFAULT = {"mu": 0.8, "v0": 0.1, "xi": 0.2, "beta": 0.01,
            "friction": {"law": "hyperbolic", "ratio": 0.5, "vc": 0.05}}
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def stk_like_bowed(n, delay_bridge, delay_nut, v_bow, slope, out):
     """Baseline: the STK/Csound bowed waveguide (Smith's bow table, one-pole loss), n samples."""
     size = 4096
@@ -85,7 +87,7 @@ def bench_voice(model: str, *, seconds: float = 2.0, repeats: int = 3, params=No
 
 def bench_baseline(*, seconds: float = 2.0, repeats: int = 3) -> dict:
     n = int(seconds * FS)
-    out = np.zeros(n)
+    out = np.zeros(max(n, 256))                # the warm-up writes 256 samples
     period = FS / F0
     stk_like_bowed(256, 0.2 * period / 2, 0.8 * period / 2, 0.1, 3.0, out)
 
@@ -95,6 +97,17 @@ def bench_baseline(*, seconds: float = 2.0, repeats: int = 3) -> dict:
     el = _time_best(run, repeats)
     ns = el / n * 1e9
     return {"ns_per_sample": ns, "realtime_factor": 1e9 / (ns * FS)}
+
+
+#: valid --seconds (48 samples .. 10 minutes) and --repeats
+SECONDS_RANGE = (1e-3, 600.0)
+REPEATS_RANGE = (1, 100)
+
+
+def check_args(seconds, repeats) -> None:
+    """ParameterError unless seconds and repeats are in SECONDS_RANGE and REPEATS_RANGE."""
+    number(seconds, "bench: --seconds", *SECONDS_RANGE, what="audio seconds per run")
+    integer(repeats, "bench: --repeats", *REPEATS_RANGE)
 
 
 def run_all(seconds: float = 2.0, repeats: int = 3) -> dict:
@@ -125,6 +138,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="best of N runs (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     a = ap.parse_args(argv)
+    check_args(a.seconds, a.repeats)
     res = run_all(a.seconds, a.repeats)
     if a.json:
         print(json.dumps(res))

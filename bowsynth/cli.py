@@ -3,9 +3,14 @@
 ``bowsynth render``   render a bowed note to a WAV file (+ sidecar JSON)
 ``bowsynth presets``  list the presets (name, description, key parameters)
 
-Exit status: 0 success, 1 a failure that is not the input's fault (the
-engine went unstable, the disk is full), 2 bad input (one line on stderr),
-130 interrupted.
+Exit status: 0 success; 2 every failure the user can cause (a
+:class:`~bowsynth.errors.BowsynthError`: bad parameters, input or output
+files, a run that went unstable or would need unbounded work), one line on
+stderr; 1 a failure that is not the input's fault (the disk is full, an
+internal error: one line, ``--debug`` shows the traceback); 130 interrupted
+(Ctrl-C at any moment, start-up included).  Warnings (a huge normalisation
+gain, an all-zero output, no writable numba cache) are ``bowsynth: warning:``
+lines.
 
 Two flags of the issue's synopsis collide (``--force`` for the bow force and
 for overwriting).  Here ``--bow-force`` is the bow force and ``--force``
@@ -18,7 +23,10 @@ import math
 import sys
 import time
 
-from .errors import BowsynthError, InstabilityError, ParameterError
+from .errors import BowsynthError, BowsynthWarning
+
+#: longest message line printed (a longer one is cut, its length stated)
+MAX_LINE = 400
 
 CURVE_HELP = ("a constant, or breakpoints 't:v, t:v [lin|exp|step], ...' (seconds); "
               "see bowsynth.controls")
@@ -51,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "string, sample-exact stick/slip).", allow_abbrev=False)
     from . import __version__
     p.add_argument("--version", action="version", version=f"bowsynth {__version__}")
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback of an error (accepted anywhere on the line)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
@@ -92,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="body resonance filter (default: the preset's; none for paper presets)")
     a.add_argument("--highpass", type=float, default=10.0, metavar="HZ",
                    help="DC-blocking high-pass (default: %(default)s; 0 = off)")
-    a.add_argument("--seed", type=int, default=0, help="dither seed (default: %(default)s)")
+    a.add_argument("--seed", type=int, default=0, help="dither seed, >= 0 (default: %(default)s)")
     a.add_argument("-f", "--force", "--overwrite", dest="overwrite", action="store_true",
                    help="overwrite an existing output file")
     a.add_argument("-q", "--quiet", action="store_true", help="no summary line")
@@ -117,8 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_bench(args) -> int:
     from . import bench
-    if not (args.seconds > 0 and args.repeats >= 1):
-        raise ParameterError("bench: --seconds must be > 0 and --repeats >= 1")
+    bench.check_args(args.seconds, args.repeats)
     argv = ["--seconds", str(args.seconds), "--repeats", str(args.repeats)]
     if args.json:
         argv.append("--json")
@@ -154,8 +163,10 @@ class _Progress:
 
 
 def cmd_render(args) -> int:
-    from .audio import check_target, render_full, write_wav
+    from .audio import MAX_SEED, check_target, render_full, write_wav
     from .presets import load_preset
+    from .validate import integer
+    integer(args.seed, "--seed", 0, MAX_SEED, what="dither seed")
     pre = load_preset(args.preset)
     out = args.out if args.out is not None else f"{pre.name}.wav"
     check_target(out, args.overwrite)                 # fail before the render, not after
@@ -220,16 +231,21 @@ def cmd_presets(args) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point; returns the exit status (also when called from Python)."""
-    parser = build_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Entry point; returns the exit status (also when called from Python).
+
+    Everything, the engine's imports included, runs inside the handlers: a
+    BowsynthError is one line and status 2, Ctrl-C one line and 130, anything
+    else one line and 1 (``--debug``: the traceback too)."""
+    debug = False
     try:
-        args = parser.parse_args(argv)
-        args.argv = argv
-    except SystemExit as e:                      # --help, --version, usage errors
-        return int(e.code) if isinstance(e.code, int) else (0 if e.code is None else 2)
-    try:
-        return args.func(args)
+        argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
+        debug = "--debug" in argv
+        argv = [a for a in argv if a != "--debug"]
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", BowsynthWarning)
+            warnings.showwarning = _show_warning
+            return _run(argv)
     except KeyboardInterrupt:
         print("bowsynth: interrupted", file=sys.stderr)
         return 130
@@ -237,15 +253,42 @@ def main(argv=None) -> int:
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except InstabilityError as e:
-        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
-        return 1
     except BowsynthError as e:
+        _traceback(debug)
         print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
         return 2
-    except OSError as e:
+    except OSError as e:                             # the disk, not the input
+        _traceback(debug)
         print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
         return 1
+    except Exception as e:                           # a bug: say so, briefly
+        _traceback(debug)
+        print(f"bowsynth: internal error: {type(e).__name__}: {_one_line(e)}"
+              f"{'' if debug else ' (run with --debug for the traceback)'}", file=sys.stderr)
+        return 1
+
+
+def _run(argv) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        args.argv = argv
+    except SystemExit as e:                      # --help, --version, usage errors
+        return int(e.code) if isinstance(e.code, int) else (0 if e.code is None else 2)
+    return args.func(args)
+
+
+def _traceback(debug: bool) -> None:
+    if debug:
+        import traceback
+        traceback.print_exc()
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    if issubclass(category, BowsynthWarning):
+        print(f"bowsynth: warning: {_one_line(message)}", file=sys.stderr)
+    else:
+        print(f"bowsynth: warning: {category.__name__}: {_one_line(message)}", file=sys.stderr)
 
 
 def _kernels_cached() -> bool:
@@ -262,8 +305,9 @@ def _kernels_cached() -> bool:
                for d in dirs)
 
 
-def _one_line(e: BaseException) -> str:
-    return " ".join(str(e).split())
+def _one_line(e) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= MAX_LINE else f"{text[:MAX_LINE]}... ({len(text)} characters)"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -47,10 +47,8 @@ and optionally ``duration`` (seconds)::
 """
 from __future__ import annotations
 
-import json
 import math
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -58,12 +56,8 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from scipy.signal import oaconvolve
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
 from .errors import InputFileError, ParameterError
+from .validate import clip, load_file, number, parse_number, quote
 
 CONTROL_NAMES = ("v0", "force", "position", "pitch", "vibrato_rate", "vibrato_depth")
 SHAPES = ("lin", "exp", "step")
@@ -137,7 +131,7 @@ class Breakpoints(Curve):
         sh = list(shapes) if shapes is not None else ["lin"] * t.size
         for i, s in enumerate(sh):
             if s not in SHAPES:
-                raise ParameterError(f"{name}: segment shape {s!r} must be one of {', '.join(SHAPES)}")
+                raise ParameterError(f"{name}: segment shape {quote(s)} must be one of {', '.join(SHAPES)}")
             if i > 0 and t[i] == t[i - 1] and s != "lin":
                 raise ParameterError(f"{name}: a jump (two points at t = {t[i]:g}) has no shape")
             if s == "exp" and i > 0 and not (v[i - 1] * v[i] > 0):
@@ -230,13 +224,7 @@ _POINT = re.compile(r"^\s*([^:\s]+)\s*:\s*([^:\s]+)\s*(?:\s(\w+))?\s*$")
 
 
 def _float(s: str, name: str, what: str) -> float:
-    try:
-        x = float(s)
-    except ValueError:
-        raise ParameterError(f"{name}: {what} {s!r} is not a number") from None
-    if not math.isfinite(x):
-        raise ParameterError(f"{name}: {what} {s!r} is not finite")
-    return x
+    return parse_number(s, name, what=what)
 
 
 def parse_breakpoints(text: str, *, name: str = "curve") -> Curve:
@@ -250,7 +238,7 @@ def parse_breakpoints(text: str, *, name: str = "curve") -> Curve:
     for part in s.split(","):
         m = _POINT.match(part)
         if not m:
-            raise ParameterError(f"{name}: cannot read breakpoint {part.strip()!r}; "
+            raise ParameterError(f"{name}: cannot read breakpoint {quote(part.strip())}; "
                                  "expected 'time:value' or 'time:value shape' (lin, exp, step)")
         ts.append(_float(m.group(1), name, "time"))
         vs.append(_float(m.group(2), name, "value"))
@@ -263,12 +251,9 @@ def as_curve(spec: Any, *, name: str = "curve", fs: float | None = None) -> Curv
     if isinstance(spec, Curve):
         return spec
     if isinstance(spec, bool):
-        raise ParameterError(f"{name}: expected a number, curve string, list or array, got {spec!r}")
+        raise ParameterError(f"{name}: expected a number, curve string, list or array, got {quote(spec)}")
     if isinstance(spec, (int, float, np.floating, np.integer)):
-        x = float(spec)
-        if not math.isfinite(x):
-            raise ParameterError(f"{name}: value {spec!r} is not finite")
-        return Constant(x)
+        return Constant(number(spec, f"{name}: value"))
     if isinstance(spec, str):
         return parse_breakpoints(spec, name=name)
     if callable(spec):
@@ -283,13 +268,10 @@ def as_curve(spec: Any, *, name: str = "curve", fs: float | None = None) -> Curv
         ts, vs, shapes = [], [], []
         for item in spec:
             if not isinstance(item, (list, tuple)) or len(item) not in (2, 3):
-                raise ParameterError(f"{name}: breakpoint {item!r} must be [time, value] or "
+                raise ParameterError(f"{name}: breakpoint {quote(item)} must be [time, value] or "
                                      "[time, value, shape]")
-            for x, what in zip(item[:2], ("time", "value")):
-                if isinstance(x, bool) or not isinstance(x, (int, float)):
-                    raise ParameterError(f"{name}: breakpoint {what} {x!r} is not a number")
-            ts.append(float(item[0]))
-            vs.append(float(item[1]))
+            ts.append(number(item[0], f"{name}: breakpoint time"))
+            vs.append(number(item[1], f"{name}: breakpoint value"))
             shapes.append(item[2] if len(item) == 3 else "lin")
         return Breakpoints(ts, vs, shapes, name=name)
     raise ParameterError(f"{name}: expected a number, curve string, list or array, got "
@@ -302,32 +284,22 @@ def as_curve(spec: Any, *, name: str = "curve", fs: float | None = None) -> Curv
 def load_control_file(path: "str | Path") -> tuple[dict, float | None]:
     """Read a TOML or JSON control file -> ({name: spec}, duration or None)."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as e:
-        raise InputFileError(f"{p}: cannot read control file: {e.strerror}") from None
-    try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(raw.decode("utf-8"))
-        else:
-            data = tomllib.loads(raw.decode("utf-8"))
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise InputFileError(f"{p}: cannot parse control file: {e}") from None
+    data = load_file(p, "control file", "json" if p.suffix.lower() == ".json" else "toml")
     if not isinstance(data, dict):
         raise InputFileError(f"{p}: a control file must hold a table")
-    unknown = sorted(set(data) - {"controls", "duration"})
+    unknown = sorted(map(str, set(data) - {"controls", "duration"}))
     if unknown:
-        raise InputFileError(f"{p}: unknown key {unknown[0]}; known: controls, duration")
+        raise InputFileError(f"{p}: unknown key {clip(unknown[0])}; known: controls, duration")
     ctl = data.get("controls", {})
     if not isinstance(ctl, dict):
         raise InputFileError(f"{p}: controls must be a table")
-    bad = sorted(set(ctl) - set(CONTROL_NAMES))
+    bad = sorted(map(str, set(ctl) - set(CONTROL_NAMES)))
     if bad:
-        raise InputFileError(f"{p}: unknown control {bad[0]}; known: {', '.join(CONTROL_NAMES)}")
+        raise InputFileError(f"{p}: unknown control {clip(bad[0])}; known: {', '.join(CONTROL_NAMES)}")
     dur = data.get("duration")
-    if dur is not None and (isinstance(dur, bool) or not isinstance(dur, (int, float))
-                            or not (0 < dur <= 3600)):
-        raise InputFileError(f"{p}: duration = {dur!r} must be a number in (0, 3600] (seconds)")
+    if dur is not None:
+        dur = number(dur, f"{p}: duration", 0.0, 3600.0, True, False, what="seconds",
+                     error=InputFileError)
     specs = {}
     for k, v in ctl.items():
         try:

@@ -18,7 +18,8 @@ import numpy as np
 from . import _kernels as K
 from .errors import InstabilityError, ParameterError
 from .friction import friction_law
-from .params import StringParams, check_range
+from .params import RANGES, StringParams, check_range
+from .validate import array_in_range, finite_array, integer, interval, number, quote
 
 MODELS = ("exact", "rom")
 SIGNALS = ("contact_velocity", "friction", "bridge_force")
@@ -30,6 +31,16 @@ CONTROL_ROWS = {"v0": K.C_V0, "mu": K.C_MU, "xi": K.C_XI, "dt": K.C_DT, "beta": 
                 "ratio": K.C_RATIO, "vc": K.C_VC}
 
 LAWS = {"coulomb": K.LAW_COULOMB, "hyperbolic": K.LAW_HYPERBOLIC, "exponential": K.LAW_EXPONENTIAL}
+
+#: valid ranges of the control rows (low, high, low_open, high_open); mu = 0 lifts the bow
+CONTROL_RANGES = {"v0": RANGES["v0"], "mu": (0.0, RANGES["mu"][1], False, False),
+                  "xi": RANGES["xi"], "dt": (0.0, 0.5, True, False), "beta": RANGES["beta"],
+                  "ratio": (0.0, 1.0, False, False), "vc": (0.0, math.inf, True, True)}
+#: longest delay line of the exact model (samples; 8 rows of float64: 256 MB)
+MAX_LINE = 1 << 22
+#: longest block of Voice.process and longest simulate run (samples)
+MAX_BLOCK = 1 << 24
+MAX_SAMPLES = 1 << 25
 
 
 def friction_spec(spec: Any) -> tuple[int, float, float]:
@@ -97,19 +108,26 @@ class Voice:
 
     def __init__(self, model: str, params, *, dt: float, max_delay: float | None = None,
                  substeps: int = 2, harmonics: int | None = None, bridge_output: bool = True):
-        if model not in MODELS:
-            raise ParameterError(f"model = {model!r}; valid: {', '.join(MODELS)}")
+        if not isinstance(model, str) or model not in MODELS:
+            raise ParameterError(f"model = {quote(model)}; valid: {', '.join(MODELS)}")
         self.model = model
         self.params = StringParams.from_mapping(params)
         self.law, self.ratio, self.vc = friction_spec(self.params.friction)
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.5):
-            raise ParameterError(f"dt = {dt!r} must be in (0, 0.5] (dimensionless step 2 f0/fs)")
-        self.dt = float(dt)
+        self.dt = number(dt, "dt", 0.0, 0.5, True, False, what="dimensionless step 2 f0/fs")
         self.bridge_output = bool(bridge_output)
         p = self.params
         if model == "exact":
             om = math.sqrt(1.0 - p.beta ** 2)
-            longest = max_delay if max_delay is not None else 2.0 / (om * self.dt)
+            if max_delay is None:
+                longest = 2.0 / (om * self.dt)
+                if longest > MAX_LINE:
+                    raise ParameterError(
+                        f"dt = {self.dt:g} with beta = {p.beta:g} needs delay lines of {longest:.4g} "
+                        f"samples, more than {MAX_LINE}: raise dt or lower beta")
+            else:
+                longest = number(max_delay, "max_delay", 4.0, MAX_LINE, what="samples")
+            #: the longest delay (samples) the lines hold: a control dt or beta needing more is refused
+            self.longest = float(longest)
             # loss-kernel cores span T_CORE in time; the smallest step has the longest delay
             self.mmax = max(64, int(math.ceil(K.T_CORE * om * longest / 2.0)) + 3)
             size = 1 << max(6, int(math.ceil(math.log2(longest + 2 * self.mmax + 16))))
@@ -123,9 +141,7 @@ class Voice:
             self.work = np.zeros(K.W_SHAPE)                # scratch (loss fit, breakpoints)
             self.cidx = np.full(3, -(1 << 60), dtype=np.int64)
         else:
-            if not (isinstance(substeps, int) and 1 <= substeps <= 64):
-                raise ParameterError(f"substeps = {substeps!r} must be an integer in [1, 64]")
-            self.substeps = substeps
+            self.substeps = integer(substeps, "substeps", 1, 64)
             self.y = np.zeros(3)
             self.xf = np.zeros(K.RF_LEN)
             self.xi = np.zeros(K.RI_LEN, dtype=np.int64)
@@ -133,8 +149,7 @@ class Voice:
             self.cf = np.zeros(K.CF_LEN)
             if harmonics is None:
                 harmonics = min(1024, max(0, int(0.9 / self.dt) - 1))
-            if not (isinstance(harmonics, int) and 0 <= harmonics <= 4096):
-                raise ParameterError(f"harmonics = {harmonics!r} must be an integer in [0, 4096]")
+            harmonics = integer(harmonics, "harmonics", 0, 4096)
             self.zm = np.zeros((2, harmonics))
             self.phi = np.zeros((5, harmonics))
             self.lin = np.zeros((3, 5, 5))            # cached propagators of the linear phases
@@ -150,8 +165,19 @@ class Voice:
         return {k: getattr(self, k).copy() for k in self._state_names}
 
     def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state` (of a voice built with the same arguments)."""
+        if not isinstance(state, dict):
+            raise ParameterError(f"state must be a dict from get_state, got {quote(state)}")
+        unknown = sorted(map(str, set(state) - set(self._state_names)))
+        if unknown:
+            raise ParameterError(f"unknown state key {quote(unknown[0])}; "
+                                 f"known: {', '.join(self._state_names)}")
         for k, v in state.items():
-            getattr(self, k)[...] = v
+            dst = getattr(self, k)
+            a = np.asarray(v)
+            if a.shape != dst.shape:
+                raise ParameterError(f"state[{k!r}] has shape {a.shape}, the voice's has {dst.shape}")
+            dst[...] = a
 
     @property
     def time(self) -> float:
@@ -177,9 +203,18 @@ class Voice:
         ``controls`` is a float array of shape (N_CTRL, n) (rows in
         ``CONTROL_ROWS``), one column per sample; None keeps the parameters.
         """
-        ctrl = self.constant_controls(n) if controls is None else np.ascontiguousarray(controls, dtype=float)
-        if ctrl.shape != (K.N_CTRL, n):
-            raise ParameterError(f"controls must have shape ({K.N_CTRL}, {n}), got {ctrl.shape}")
+        n = integer(n, "n (samples)", 0, MAX_BLOCK)
+        if controls is None:
+            ctrl = self.constant_controls(n)
+        else:
+            try:
+                ctrl = np.ascontiguousarray(controls, dtype=float)
+            except (TypeError, ValueError, OverflowError):
+                raise ParameterError(f"controls must be a float array of shape ({K.N_CTRL}, {n}), "
+                                     f"got {quote(controls)}") from None
+            if ctrl.shape != (K.N_CTRL, n):
+                raise ParameterError(f"controls must have shape ({K.N_CTRL}, {n}), got {ctrl.shape}")
+            self._check_controls(ctrl, n)
         out = np.zeros((3, n))
         cap = 8 * n + 16
         ev_t = np.zeros(cap)
@@ -197,7 +232,7 @@ class Voice:
         if ne < 0:
             self._raise(ne, ctrl)
         if not np.all(np.isfinite(out)):
-            self._raise(-3, ctrl)
+            self._raise(K.ERR_NONFINITE, ctrl)
         ev = np.empty(ne, dtype=EVENT_DTYPE)
         ev["time"] = ev_t[:ne]
         ev["kind"] = np.asarray(EVENT_KINDS)[ev_k[:ne]]
@@ -205,15 +240,53 @@ class Voice:
         ev["lam_after"] = ev_la[:ne]
         return out, ev
 
+    def _check_controls(self, ctrl: np.ndarray, n: int) -> None:
+        """Every row of a control block inside CONTROL_RANGES, and (exact) no delay longer
+        than the lines hold."""
+        if n == 0:
+            return
+        lo = np.empty(K.N_CTRL)
+        hi = np.empty(K.N_CTRL)
+        K.control_bounds(ctrl, n, lo, hi)
+        for name, row in CONTROL_ROWS.items():
+            if name in ("ratio", "vc") and self.law == K.LAW_COULOMB:
+                continue                           # unused by the Coulomb law
+            a, b, ao, bo = CONTROL_RANGES[name]
+            for v in (lo[row], hi[row]):
+                if not (math.isfinite(v) and (a < v if ao else a <= v) and (v < b if bo else v <= b)):
+                    raise ParameterError(f"control {name} reaches {v:.6g} in this block; valid: "
+                                         f"{interval(a, b, ao, bo)}")
+        if self.model == "exact":
+            need = 2.0 / (math.sqrt(1.0 - hi[K.C_BETA] ** 2) * lo[K.C_DT])
+            if need > self.longest * (1.0 + 1e-12):
+                raise ParameterError(
+                    f"control dt = {lo[K.C_DT]:.6g} (with beta up to {hi[K.C_BETA]:.6g}) needs delay "
+                    f"lines of {need:.6g} samples; this voice holds {self.longest:.6g} (sized for "
+                    f"dt = {self.dt:g}): build the Voice with max_delay >= {math.ceil(need)}")
+
     def _raise(self, code: int, ctrl: np.ndarray):
         names = ", ".join(f"{k}={ctrl[row, 0]:.6g}" for k, row in CONTROL_ROWS.items())
         where = f"block starting at t = {self.time:.6g}"
-        if code == -1:
+        if code == K.ERR_SHORT_DELAY:
             raise ParameterError(f"a delay line is shorter than 4 samples ({names}): "
                                  "move the bow further from the bridge/nut or oversample")
-        if code == -2:
+        if code == K.ERR_EVENTS:
             raise InstabilityError(f"more than 8 switches per sample in the {where} ({names})")
-        if code == -4:
+        if code == K.ERR_WORK:
+            raise InstabilityError(
+                f"in the {where} the Kirchhoff-Carrier tension reached T = {float(self.xf[K.XF_C]) ** 2:.4g} "
+                f"and shortens the delay lines nearly every sample, each time refitting the loss "
+                f"filters (minutes per second of sound; Gamma={self.params.Gamma:g}, {names}): lower "
+                "Gamma or beta, or raise dt")
+        if code == K.ERR_SUBSTEP:
+            raise InstabilityError(f"more than {K.ROM_MAX_EVENTS} switches inside one substep in the "
+                                   f"{where} ({names}): a chattering contact; raise substeps or "
+                                   "change the friction law")
+        if code == K.ERR_KNOTS:
+            raise InstabilityError(f"more than {(K.ROM_MAX_KNOTS - 2) // 2} switches in one sample in "
+                                   f"the {where} ({names}): a chattering contact; use harmonics=0 "
+                                   "or change the friction law")
+        if code == K.ERR_TENSION:
             T = float(self.xf[K.XF_C]) ** 2
             raise InstabilityError(f"in the {where} the Kirchhoff-Carrier tension reached T = {T:.4g} "
                                    f"and shortened a delay line below 4 samples (Gamma={self.params.Gamma:g}, "
@@ -225,26 +298,34 @@ def _control_block(voice: Voice, controls: Mapping[str, Any] | None, t: np.ndarr
     c = voice.constant_controls(t.size)
     if not controls:
         return c
+    if not isinstance(controls, Mapping):
+        raise ParameterError(f"controls must be a mapping name -> value, got {quote(controls)}")
     for name, value in controls.items():
         if name not in CONTROL_ROWS:
-            raise ParameterError(f"unknown control {name!r}; known: {', '.join(CONTROL_ROWS)}")
+            raise ParameterError(f"unknown control {quote(name)}; known: {', '.join(CONTROL_ROWS)}")
         row = CONTROL_ROWS[name]
         if callable(value):
-            vals = np.asarray(value(t), dtype=float) * np.ones(t.size)
+            try:
+                got = value(t)
+            except Exception as e:              # a user's function: report it as a parameter problem
+                raise ParameterError(f"control {name!r}: the function failed: "
+                                     f"{quote(str(e), 80)}") from None
+            vals = finite_array(got, f"control {name!r}")
+            if vals.shape not in ((), t.shape):
+                raise ParameterError(f"control {name!r}: the function returned shape {vals.shape} "
+                                     f"for {t.size} sample times; valid: a number or shape ({t.size},)")
+            vals = vals * np.ones(t.size)
         else:
-            vals = np.asarray(value, dtype=float)
+            vals = finite_array(value, f"control {name!r}")
             if vals.ndim == 0:
                 vals = np.full(t.size, float(vals))
             elif vals.shape != t.shape:
                 raise ParameterError(f"control {name!r} has {vals.size} values for {t.size} samples")
-        if not np.all(np.isfinite(vals)):
-            raise ParameterError(f"control {name!r} has non-finite values")
-        if name in ("v0", "mu", "xi", "beta"):
-            lo, hi = float(vals.min()), float(vals.max())
-            if name == "mu" and lo == 0.0:
-                lo = hi if hi > 0.0 else 1.0       # mu = 0: the bow is lifted
-            for v in (lo, hi):
-                check_range(name, v, where=f"control {name}")
+        if name == "mu":
+            array_in_range(vals, f"control {name}", *CONTROL_RANGES["mu"],
+                           what="0 lifts the bow; " + interval(*RANGES["mu"]) + " bows")
+        else:
+            array_in_range(vals, f"control {name}", *CONTROL_RANGES[name])
         c[row] = vals
     return c
 
@@ -264,36 +345,46 @@ def simulate(model: str, params, duration: float, *, dt: float,
     params : mapping or StringParams
         Keys ``mu, v0, xi, beta, Gamma`` (``eps``, ``friction`` optional).
     duration : float
-        Dimensionless duration (the period at rest is 2).
+        Dimensionless duration (the period at rest is 2); at least half a step.
     dt : float
         Dimensionless time step.
     controls : mapping, optional
         Control name (``v0, mu, xi, beta, ratio, vc``, and ``dt``: a
         per-sample step for a pitch glide) -> constant, array of one value per
-        sample, or callable of the nominal sample times ``n dt``.
+        sample, or callable of the nominal sample times ``n dt``.  Ranges:
+        :data:`CONTROL_RANGES` (``mu = 0`` lifts the bow).  The exact model's
+        delay lines are sized for the smallest ``dt`` and largest ``beta``.
     outputs : sequence of str, optional
         Signal names to return (default: all of ``SIGNALS``).
     block_size : int
         Engine block length; the output does not depend on it.
     """
-    if not (isinstance(duration, (int, float)) and duration > 0 and math.isfinite(duration)):
-        raise ParameterError(f"duration = {duration!r} must be > 0")
-    if not (isinstance(block_size, int) and block_size >= 1):
-        raise ParameterError(f"block_size = {block_size!r} must be a positive integer")
-    names = list(SIGNALS) if outputs is None else list(outputs)
+    duration = number(duration, "duration", 0.0, math.inf, True, True, what="dimensionless time")
+    block_size = integer(block_size, "block_size", 1, MAX_BLOCK)
+    names = list(SIGNALS) if outputs is None else (list(outputs) if isinstance(outputs, (list, tuple))
+                                                   else [outputs])
     for nm in names:
-        if nm not in SIGNALS:
-            raise ParameterError(f"unknown output {nm!r}; known: {', '.join(SIGNALS)}")
+        if not isinstance(nm, str) or nm not in SIGNALS:
+            raise ParameterError(f"unknown output {quote(nm)}; known: {', '.join(SIGNALS)}")
     want_bridge = "bridge_force" in names
     voice = Voice(model, params, dt=dt, bridge_output=want_bridge,
                   harmonics=None if want_bridge else 0)
-    n = int(round(duration / dt))
-    t = np.arange(n) * dt
+    steps = duration / voice.dt
+    if steps > MAX_SAMPLES:
+        raise ParameterError(f"duration = {duration:g} is {steps:.3g} steps of dt = {voice.dt:g}; "
+                             f"simulate holds at most {MAX_SAMPLES} (run a Voice block by block)")
+    n = int(round(steps))
+    if n < 1:
+        raise ParameterError(f"duration = {duration:g} is shorter than half a step (dt = {voice.dt:g})")
+    t = np.arange(n) * voice.dt
     ctrl = _control_block(voice, controls, t)
+    if controls and ("dt" in controls or "beta" in controls) and model == "exact":
+        # size the delay lines for the smallest step and the largest damping
+        need = 2.0 / (math.sqrt(1.0 - ctrl[K.C_BETA].max() ** 2) * ctrl[K.C_DT].min())
+        if need > voice.longest:
+            voice = Voice(model, params, dt=dt, bridge_output=want_bridge, max_delay=need)
     if controls and "dt" in controls:
         # a time-varying step (a pitch glide): the sample times are its running sum
-        if not np.all(ctrl[K.C_DT] > 0.0):
-            raise ParameterError("control 'dt' must be > 0")
         t = np.concatenate(([0.0], np.cumsum(ctrl[K.C_DT][:-1])))
     sig = np.empty((3, n))
     evs = []

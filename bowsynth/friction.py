@@ -76,12 +76,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Real
 from typing import Mapping, NamedTuple
 
 import numpy as np
 
 from bowsynth.errors import ParameterError
+from bowsynth.validate import number
 
 __all__ = [
     "LAWS",
@@ -505,29 +505,17 @@ class FrictionLaw:
 
 
 def _check_d(d):
-    if isinstance(d, bool) or not isinstance(d, Real) or not (0.0 < float(d) < math.inf):
-        raise ParameterError(f"d (load-line gap) must be a finite number > 0, got {d!r}")
-    return float(d)
+    return number(d, "d (load-line gap)", 0.0, math.inf, True, True)
 
 
 def _check_w(w):
-    if isinstance(w, bool) or not isinstance(w, Real) or not math.isfinite(float(w)):
-        raise ParameterError(f"w (load-line intercept v0 - v_free) must be a finite number, got {w!r}")
-    return float(w)
+    return number(w, "w (load-line intercept v0 - v_free)")
 
 
 def _number(spec, key, lo, hi, lo_open, hi_open):
     if key not in spec:
         raise ParameterError(f"friction[{key!r}] is required for law {spec['law']!r}")
-    x = spec[key]
-    rng = f"{'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
-    if isinstance(x, bool) or not isinstance(x, Real):
-        raise ParameterError(f"friction[{key!r}] must be a number in {rng}, got {x!r}")
-    x = float(x)
-    ok = (x > lo if lo_open else x >= lo) and (x < hi if hi_open else x <= hi)
-    if not ok or math.isnan(x):
-        raise ParameterError(f"friction[{key!r}] must be a number in {rng}, got {x!r}")
-    return x
+    return number(spec[key], f"friction[{key!r}]", lo, hi, lo_open, hi_open)
 
 
 def friction_law(spec="coulomb"):

@@ -7,11 +7,11 @@ at x = ``xi`` (``xi`` = bow-bridge distance / string length).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
 
 from .errors import ParameterError
+from .validate import number, quote
 
 #: valid ranges of the dimensionless parameters: (low, high, low_open, high_open)
 RANGES = {
@@ -37,17 +37,7 @@ def check_range(name: str, value: Any, where: str = "") -> float:
     """Return ``value`` as a float if it lies in ``RANGES[name]``; raise ParameterError otherwise."""
     lo, hi, lo_open, hi_open = RANGES[name]
     prefix = f"{where}: " if where else ""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{prefix}{name} must be a number, got {value!r}")
-    x = float(value)
-    bad = (not math.isfinite(x) or x < lo or x > hi
-           or (lo_open and x == lo) or (hi_open and x == hi))
-    if bad:
-        lb = "(" if lo_open else "["
-        rb = ")" if hi_open else "]"
-        raise ParameterError(f"{prefix}{name} = {value!r} is outside its valid range "
-                             f"{lb}{lo:g}, {hi:g}{rb} ({UNITS[name]})")
-    return x
+    return number(value, f"{prefix}{name}", lo, hi, lo_open, hi_open, what=UNITS[name])
 
 
 @dataclass(frozen=True)
@@ -95,7 +85,8 @@ class StringParams:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(params) - known)
         if unknown:
-            raise ParameterError(f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+            raise ParameterError(f"unknown parameter(s) {quote(', '.join(map(str, unknown)))}; "
+                                 f"known: {', '.join(sorted(known))}")
         missing = [k for k in ("mu", "v0", "xi") if k not in params]
         if missing:
             raise ParameterError(f"missing parameter(s) {', '.join(missing)}")

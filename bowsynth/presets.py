@@ -67,18 +67,16 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
 from .errors import InputFileError, ParameterError
 from .params import RANGES, check_range
+from .validate import choice, clip, integer, load_file, number, quote
+
+#: longest description or note accepted
+MAX_TEXT = 200
 
 SCHEMA_VERSION = 1
 KINDS = ("instrument", "dimensionless")
@@ -284,16 +282,21 @@ def find_preset(name: str) -> Path:
     if not isinstance(name, (str, os.PathLike)):
         raise ParameterError(f"preset must be a name or a path, got {type(name).__name__}")
     s = os.fspath(name)
-    if s.endswith(".toml") or os.sep in s or "/" in s:
-        p = Path(s)
-        if not p.is_file():
-            raise InputFileError(f"{s}: preset file not found")
-        return p
-    for d in preset_dirs():
-        p = d / f"{s}.toml"
-        if p.is_file():
+    if isinstance(s, bytes):
+        raise ParameterError(f"preset must be a name or a path, got {quote(s)}")
+    try:
+        if s.endswith(".toml") or os.sep in s or "/" in s:
+            p = Path(s)
+            if not p.is_file():
+                raise InputFileError(f"{clip(s, 200)}: preset file not found")
             return p
-    raise InputFileError(f"preset {s!r} not found; known: {', '.join(preset_names())}")
+        for d in preset_dirs():
+            p = d / f"{s}.toml"
+            if p.is_file():
+                return p
+    except (OSError, ValueError) as e:          # a name too long, a NUL byte
+        raise InputFileError(f"preset {quote(s)}: {getattr(e, 'strerror', None) or e}") from None
+    raise InputFileError(f"preset {quote(s)} not found; known: {', '.join(preset_names())}")
 
 
 def load_preset(name: "str | os.PathLike | Preset" = DEFAULT_PRESET) -> Preset:
@@ -301,13 +304,7 @@ def load_preset(name: "str | os.PathLike | Preset" = DEFAULT_PRESET) -> Preset:
     if isinstance(name, Preset):
         return name
     path = find_preset(name)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        raise InputFileError(f"{path}: not valid TOML: {e}") from None
-    except OSError as e:
-        raise InputFileError(f"{path}: cannot read: {e.strerror}") from None
+    data = load_file(path, "preset", "toml")
     return preset_from_dict(data, name=path.stem, path=str(path))
 
 
@@ -328,27 +325,21 @@ def _fmt_range(spec) -> str:
 def _check(where: str, key: str, value: Any, spec):
     typ, lo, hi, lo_open, hi_open, what = spec
     rng = _fmt_range(spec)
+    name = f"{where}: {key}"
     if typ == _NUM:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputFileError(f"{where}: {key} must be a number in {rng}, got {value!r}")
-        x = float(value)
-        if (not math.isfinite(x) or x < lo or x > hi or (lo_open and x == lo) or (hi_open and x == hi)):
-            raise InputFileError(f"{where}: {key} = {value!r} is outside the valid range {rng}")
-        return x
+        return number(value, name, lo, hi, lo_open, hi_open, what=what, error=InputFileError)
     if typ == "int":
-        if isinstance(value, bool) or not isinstance(value, int) or not (lo <= value <= hi):
-            raise InputFileError(f"{where}: {key} = {value!r} must be the integer {rng}")
-        return value
+        return integer(value, name, lo, hi, error=InputFileError)
     if typ == "bool":
         if not isinstance(value, bool):
-            raise InputFileError(f"{where}: {key} must be true or false, got {value!r}")
+            raise InputFileError(f"{name} must be true or false, got {quote(value)}")
         return value
     if typ == "choice":
-        if value not in lo:
-            raise InputFileError(f"{where}: {key} = {value!r} must be {rng}")
-        return value
+        return choice(value, name, lo, error=InputFileError)
     if not isinstance(value, str) or not value.strip():
-        raise InputFileError(f"{where}: {key} must be a non-empty string, got {value!r}")
+        raise InputFileError(f"{name} must be a non-empty string, got {quote(value)}")
+    if len(value) > MAX_TEXT:
+        raise InputFileError(f"{name} is {len(value)} characters long; at most {MAX_TEXT}")
     if typ == "str" and key == "description" and "\n" in value:
         raise InputFileError(f"{where}: description must be one line")
     return value
@@ -356,9 +347,9 @@ def _check(where: str, key: str, value: Any, spec):
 
 def _table(where: str, data: Mapping, specs: Mapping, required: list, tname: str) -> dict:
     pre = f"{tname}." if tname else ""
-    unknown = sorted(set(data) - set(specs))
+    unknown = sorted(map(str, set(data) - set(specs)))
     if unknown:
-        raise InputFileError(f"{where}: unknown key {pre}{unknown[0]}; known in "
+        raise InputFileError(f"{where}: unknown key {pre}{clip(unknown[0])}; known in "
                              f"{'[' + tname + ']' if tname else 'the top level'}: {', '.join(specs)}")
     for k in required:
         if k not in data:
@@ -376,13 +367,13 @@ def preset_from_dict(data: Mapping, *, name: str = "preset", path: str = "<dict>
     if kind not in KINDS:
         if "kind" not in data:
             raise InputFileError(f"{where}: missing key kind (one of {', '.join(map(repr, KINDS))})")
-        raise InputFileError(f"{where}: kind = {kind!r} must be one of {', '.join(map(repr, KINDS))}")
+        raise InputFileError(f"{where}: kind = {quote(kind)} must be one of {', '.join(map(repr, KINDS))}")
     tables = _TABLES[kind]
     req = _REQUIRED[kind]
     top = {k: v for k, v in data.items() if k not in tables}
     for k, v in top.items():
         if isinstance(v, dict):
-            raise InputFileError(f"{where}: unknown table [{k}]; known: {', '.join('[' + t + ']' for t in tables)}")
+            raise InputFileError(f"{where}: unknown table [{clip(k)}]; known: {', '.join('[' + t + ']' for t in tables)}")
     top = _table(where, top, _TOP, req[""], "")
     if kind == "instrument" and "f0_hz" in top:
         raise InputFileError(f"{where}: f0_hz is derived from the string for an instrument preset "

@@ -54,7 +54,7 @@ Implementation: with ``Gamma = 0`` the modes are advanced as complex
 amplitudes ``z_k = qdot_k + (alpha_k + i Omega_k) q_k``
 (``z' = (-alpha + i Omega) z + f``, one complex multiply per mode and step, in
 numpy); with ``Gamma > 0`` the propagator changes every step and two small
-numba kernels (``@njit(cache=True)``, no fastmath) do the per-mode work. The
+numba kernels (``@njit(cache=CACHE)``, no fastmath) do the per-mode work. The
 contact is always solved by :func:`bowsynth.friction.resolve_contact`.
 
 Convergence to the continuous string: refine ``N`` and ``dt`` together
@@ -72,6 +72,7 @@ from numbers import Integral, Real
 import numba
 import numpy as np
 
+from bowsynth._jit import CACHE
 from bowsynth.errors import ParameterError
 from bowsynth.friction import friction_law, resolve_contact
 from bowsynth.reference.waveguide import (
@@ -117,7 +118,7 @@ def _propagators(om, beta, T, dt):
     return a11, a12, a21, a22, cq, cp
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _kc_free_step(q, p, lam_prev, om, s, f, beta, Gamma, dt, qf, pf, bq, bp):
     """One step of the Kirchhoff-Carrier string with ``lambda = 0`` plus the unit-``lambda`` response.
 
@@ -169,7 +170,7 @@ def _kc_free_step(q, p, lam_prev, om, s, f, beta, Gamma, dt, qf, pf, bq, bp):
     return vfree, G, Tm
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _kc_update(q, p, qf, pf, bq, bp, lam, om, Gamma):
     """``q = qf + lam bq``, ``p = pf + lam bp`` in place; returns ``(T, T u_x(0))``."""
     acc = 0.0
