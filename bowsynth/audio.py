@@ -513,12 +513,13 @@ def check_target(out, overwrite: bool) -> Path:
         if q.is_dir():
             raise OutputFileError(f"{clip(q, 200)} is a folder; choose another output name")
         if not overwrite and os.path.lexists(q):
-            raise OutputFileError(f"{clip(q, 200)} exists; use --force (overwrite=True) to replace it")
+            what = "exists" if q.exists() else "exists (a dangling symlink)"
+            raise OutputFileError(f"{clip(q, 200)} {what}; use --force (overwrite=True) to replace it")
     try:
         tempfile.TemporaryFile(dir=folder).close()
     except OSError as e:
-        raise OutputFileError(f"out = {clip(out, 200)!r}: cannot write in folder {clip(folder, 200)!r}: "
-                              f"{e.strerror or type(e).__name__}") from None
+        raise OutputFileError(f"out = {clip(out, 200)!r}: cannot create a file in folder "
+                              f"{clip(folder, 200)!r} ({e.strerror or type(e).__name__})") from None
     return p
 
 

@@ -144,6 +144,7 @@ class _Progress:
         self.shown = False
 
     def __call__(self, frac: float):
+        check_interrupt()
         if not self.tty:
             return
         el = time.perf_counter() - self.t0
@@ -180,6 +181,7 @@ def cmd_render(args) -> int:
         print("bowsynth: compiling the engine's kernels on first use (about a minute; "
               "cached afterwards)", file=sys.stderr)
     bar = _Progress()
+    check_interrupt()
     try:
         r = render_full(pre, args.duration, fs=args.fs, model=args.model, controls=controls,
                         control_file=args.controls, output=args.output, oversample=args.oversample,
@@ -188,6 +190,7 @@ def cmd_render(args) -> int:
     finally:
         bar.done()
     r.info["command"] = "bowsynth " + " ".join(args.argv)
+    check_interrupt()
     meta = write_wav(out, r.samples, r.fs, subtype=args.subtype, overwrite=args.overwrite,
                      seed=args.seed, info=r.info)
     i = r.info
@@ -237,6 +240,7 @@ def main(argv=None) -> int:
     BowsynthError is one line and status 2, Ctrl-C one line and 130, anything
     else one line and 1 (``--debug``: the traceback too)."""
     debug = False
+    previous = _catch_sigint()
     try:
         argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
         debug = "--debug" in argv
@@ -266,6 +270,44 @@ def main(argv=None) -> int:
         print(f"bowsynth: internal error: {type(e).__name__}: {_one_line(e)}"
               f"{'' if debug else ' (run with --debug for the traceback)'}", file=sys.stderr)
         return 1
+    finally:
+        _restore_sigint(previous)
+
+
+_interrupted = False
+
+
+def _on_sigint(signum, frame):
+    global _interrupted
+    _interrupted = True
+    raise KeyboardInterrupt
+
+
+def _catch_sigint():
+    """Note every Ctrl-C: Python drops a KeyboardInterrupt raised inside some import
+    machinery callbacks ("Exception ignored in ..."), so the flag is checked again
+    (check_interrupt) before the render and before writing."""
+    global _interrupted
+    _interrupted = False
+    import signal
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            return signal.signal(signal.SIGINT, _on_sigint)
+    except ValueError:                           # not the main thread: leave it alone
+        pass
+    return None
+
+
+def _restore_sigint(previous) -> None:
+    if previous is not None:
+        import signal
+        signal.signal(signal.SIGINT, previous)
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C arrived that Python swallowed."""
+    if _interrupted:
+        raise KeyboardInterrupt
 
 
 def _run(argv) -> int:
