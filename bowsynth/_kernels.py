@@ -52,11 +52,12 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 
 # exact model: integer state slots
 (XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOXB, XI_NBOXN,
- XI_REACHB, XI_REACHN, XI_LEN) = range(14)
+ XI_REACHB, XI_REACHN, XI_WORK, XI_LEN) = range(15)
+# (XI_WORK: operations spent in the loss filters' passivity grids, summed; see exact_tension)
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
 # (XF_C: wave speed sqrt(T) of the Kirchhoff-Carrier string; XF_PB, XF_PN, XF_PO: its read positions)
-# (XF_DEBT: refits forced by a shrinking delay, leaking REFIT_DEBT_DECAY per sample)
+# (XF_DEBT: work of the refits forced by a shrinking delay, leaking REFIT_DEBT_DECAY per sample)
 (XF_LAM, XF_T, XF_D, XF_DB, XF_DN, XF_DO, XF_HSTAR, XF_GMIN, XF_LBETA, XF_LXI, XF_LDT,
  XF_C, XF_PB, XF_PN, XF_PO, XF_DEBT, XF_PREV) = range(17)
 XF_LEN = XF_PREV + N_CTRL
@@ -72,8 +73,12 @@ T_CORE = 0.25      # time: longest core of the loss kernel (taps), the rest is b
 A_TINY = 1e-15     # samples: a loss kernel narrower than this is the identity (it differs from
                    # it by ~A_TINY; below ~3e-17 1 - exp(-a pi) rounds to 0 and the Poisson
                    # formulas lose every digit)
-REFIT_DEBT_MAX = 8.0        # loss refits forced by a shrinking delay: at most this many in a
-REFIT_DEBT_DECAY = 1.0 / 64  # burst, and one per 64 samples sustained (else ERR_WORK)
+# work of the loss refits forced by a shrinking delay (exact_tension), in units of 2^20
+# operations (~3 ms): what the passivity grids spent (XI_WORK) plus the core taps; at most
+# REFIT_DEBT_MAX units in a burst and REFIT_DEBT_DECAY per sample sustained, else ERR_WORK
+REFIT_UNIT = float(1 << 20)
+REFIT_DEBT_MAX = 256.0
+REFIT_DEBT_DECAY = 1.0 / 256
 
 GAUSS3_X = (0.1127016653792583, 0.5, 0.8872983346207417)
 GAUSS3_W = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778)
@@ -458,7 +463,7 @@ def line_gain(taps, q, m, nbox, theta):
 
 
 @njit(cache=CACHE, _nrt=False)
-def kernel_is_passive(taps, q, m, nbox):
+def kernel_is_passive(taps, q, m, nbox, xi_):
     """Whether line q's loss filter (DC gain 1) keeps its gain below 1 at every frequency.
 
     Each line must be passive by itself: in stick the bow decouples the two
@@ -483,6 +488,7 @@ def kernel_is_passive(taps, q, m, nbox):
     th_hi = min(math.pi, 8.0 * math.pi / rlo)
     n1 = min(8192, int(math.ceil(16.0 * rhi * th_hi / math.pi)) + 8)
     n2 = min(8192, 16 * (m + 1) + 8)
+    xi_[XI_WORK] += (n1 + n2) * (2 * m + 1 + nbox)
     for i in range(1, n1 + n2 + 1):
         th = th_hi * i / n1 if i <= n1 else th_hi + (math.pi - th_hi) * (i - n1) / n2
         if abs(line_gain(taps, q, m, nbox, th)) > 1.0 + 1e-9:
@@ -556,7 +562,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_):
             for b in range(nbox):
                 taps[hrow, b] *= alpha
             taps[hrow, nbox - 1] += delta
-            if kernel_is_passive(taps, q, mc, nbox):
+            if kernel_is_passive(taps, q, mc, nbox, xi_):
                 h0 = 1.0
             else:
                 # a short line: the correction would make the gain exceed 1 at some
@@ -678,7 +684,7 @@ def fit_round_trip(a, theta1, taps, xi_, work):
     # the DC gain exactly 1 (see line_loss): the widest box takes the last ~1e-6
     h0 = line_gain(taps, 1, mn, nb, 0.0)
     taps[T_BOXH + 2, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2, nb - 1], 0.0)
-    return abs(x[0]) < 0.5 and kernel_is_passive(taps, 1, mn, nb)
+    return abs(x[0]) < 0.5 and kernel_is_passive(taps, 1, mn, nb, xi_)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1086,9 +1092,9 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     theory.d_pm with gamma' = mu / c^2), and the bridge force T u_x(0) = 2 c x the arriving
     wave.  The parametric term of a time-varying speed is tension_pump; the
     loss filters keep the rest tension.  Returns 0, or ERR_TENSION when a delay became
-    too short, ERR_WORK when the shrinking delays force loss refits faster than
-    REFIT_DEBT_DECAY per sample (each costs up to milliseconds: a run that would take
-    minutes per second of sound).
+    too short, ERR_WORK when the loss refits forced by the shrinking delays cost more
+    than REFIT_DEBT_DECAY work units per sample (a run that would take minutes per
+    second of sound).
     """
     mu = ctrl[C_MU, s]
     xi = ctrl[C_XI, s]
@@ -1132,14 +1138,16 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     xf[XF_DEBT] = max(0.0, xf[XF_DEBT] - REFIT_DEBT_DECAY)
     why = loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do)
     if why != 0:
-        if why == 2:
-            xf[XF_DEBT] += 1.0
-            if xf[XF_DEBT] > REFIT_DEBT_MAX:
-                return ERR_WORK
+        spent = xi_[XI_WORK]
         loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
         xf[XF_LBETA] = beta
         xf[XF_LXI] = xi
         xf[XF_LDT] = dt
+        if why == 2:
+            cost = xi_[XI_WORK] - spent + N_FIT * (xi_[XI_MB] + xi_[XI_MN] + 2 * MAX_BOXES + 2)
+            xf[XF_DEBT] += cost / REFIT_UNIT
+            if xf[XF_DEBT] > REFIT_DEBT_MAX:
+                return ERR_WORK
     return 0
 
 

@@ -148,7 +148,7 @@ class Voice:
             self.xi[K.RI_BRANCH] = K.BRANCH_FREE
             self.cf = np.zeros(K.CF_LEN)
             if harmonics is None:
-                harmonics = min(1024, max(0, int(0.9 / self.dt) - 1))
+                harmonics = max(0, int(min(1025.0, 0.9 / self.dt)) - 1)
             harmonics = integer(harmonics, "harmonics", 0, 4096)
             self.zm = np.zeros((2, harmonics))
             self.phi = np.zeros((5, harmonics))
@@ -275,9 +275,9 @@ class Voice:
         if code == K.ERR_WORK:
             raise InstabilityError(
                 f"in the {where} the Kirchhoff-Carrier tension reached T = {float(self.xf[K.XF_C]) ** 2:.4g} "
-                f"and shortens the delay lines nearly every sample, each time refitting the loss "
-                f"filters (minutes per second of sound; Gamma={self.params.Gamma:g}, {names}): lower "
-                "Gamma or beta, or raise dt")
+                f"and shortens the delay lines so fast that refitting the loss filters exceeds the "
+                f"work bound (minutes per second of sound; Gamma={self.params.Gamma:g}, {names}): "
+                "lower Gamma or beta, or raise dt")
         if code == K.ERR_SUBSTEP:
             raise InstabilityError(f"more than {K.ROM_MAX_EVENTS} switches inside one substep in the "
                                    f"{where} ({names}): a chattering contact; raise substeps or "
