@@ -19,6 +19,7 @@ from numba import njit
 
 from ._jit import CACHE
 from .engine import Voice
+from .errors import ParameterError
 from .validate import integer, number
 
 FS = 48000.0
@@ -138,7 +139,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="best of N runs (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     a = ap.parse_args(argv)
-    check_args(a.seconds, a.repeats)
+    try:
+        check_args(a.seconds, a.repeats)
+    except ParameterError as e:
+        ap.error(str(e))
     res = run_all(a.seconds, a.repeats)
     if a.json:
         print(json.dumps(res))
