@@ -4,10 +4,11 @@ another exception, a crash or a hang (a case running longer than --timeout secon
 
     PYTHONPATH=. python3 benchmarks/fuzz.py --cases 1000 --seed 1
 
-Five families, ``--cases`` each: mutated presets (structural and byte-level), mutated
+Six families, ``--cases`` each: mutated presets (structural and byte-level), mutated
 control files (TOML and JSON), random valid engine runs (finite, independent of the
 block size), the engine API with hostile values, the command line with hostile
-arguments.  Prints the outcome counts per family and every failure with the seed that
+arguments, and (a quarter as many: they are slow) points of the issue's grid of extreme
+parameters.  Prints the outcome counts per family and every failure with the seed that
 reproduces it; exit status 1 if there was any.
 """
 from __future__ import annotations
@@ -132,6 +133,28 @@ def fuzz_api(rng, tmp):
     return "ok"
 
 
+GRID = {"beta": [0.0, 1e-300, 1e-200, 1e-100, 1e-20, 1e-6, 0.01, 0.3, 0.9, 0.999],
+        "xi": [1e-4, 0.01, 0.2, 0.5, 0.9, 0.9999], "mu": [1e-6, 0.01, 1.0, 10.0, 100.0],
+        "Gamma": [0.0, 1.0, 1e4], "dt": [1e-5, 1e-3, 0.05, 0.5]}
+GRID_LAWS = ["coulomb", {"law": "hyperbolic", "ratio": 0.5, "vc": 0.05},
+             {"law": "exponential", "ratio": 0.2, "vc": 1e-3}]
+
+
+def fuzz_extreme_grid(rng, tmp):
+    """A point of the issue's grid (beta 1e-300..0.999, xi 1e-4..0.9999, mu 1e-6..100,
+    Gamma up to 1e4, dt 1e-5..0.5), 300 steps: finite output or a BowsynthError."""
+    p = {k: rng.choice(v) for k, v in GRID.items() if k != "dt"}
+    p["v0"] = rng.choice([0.1, -0.3, 1e-3])
+    p["friction"] = rng.choice(GRID_LAWS)
+    dt = rng.choice(GRID["dt"])
+    try:
+        r = simulate(rng.choice(["exact", "rom"]), p, 300 * dt, dt=dt)
+    except BowsynthError as e:
+        return type(e).__name__
+    assert all(np.all(np.isfinite(x)) for x in r.signals.values())
+    return "ok"
+
+
 CLI_VALUES = ["0", "-1", "1e-5", "0.01", "0.02", "nan", "inf", "-inf", "1" * 500, "1e400",
               "0:0, 0.01:0.1", "0:1, 0:2, 0:3", "0:0, 1:x", "x", "", "5e-324", "1e-308", "\x00",
               "é" * 300, "0:0 lin, 0.01:1 exp", "[1]", "2", "60", "-48", "1200"]
@@ -168,7 +191,9 @@ def fuzz_cli(rng, tmp):
 
 
 FAMILIES = {"presets": fuzz_presets, "control_files": fuzz_controls, "valid_runs": fuzz_valid_runs,
-            "api": fuzz_api, "cli": fuzz_cli}
+            "api": fuzz_api, "cli": fuzz_cli, "extreme_grid": fuzz_extreme_grid}
+#: the grid's points are slow (dt = 1e-5 fits loss kernels of 50000 taps: ~4 s): a quarter
+SHARE = {"extreme_grid": 0.25}
 
 
 def main(argv=None) -> int:
@@ -188,7 +213,7 @@ def main(argv=None) -> int:
                 continue
             counts = Counter()
             t0 = time.perf_counter()
-            for i in range(a.cases):
+            for i in range(max(1, int(a.cases * SHARE.get(fam, 1.0)))):
                 seed = a.seed * 1_000_003 + i
                 rng = random.Random(f"{fam}-{seed}")
                 signal.setitimer(signal.ITIMER_REAL, a.timeout)
