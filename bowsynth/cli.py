@@ -335,14 +335,15 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 def _kernels_cached() -> bool:
     """Whether numba's cache holds compiled engine kernels (it lives next to the source,
-    or in NUMBA_CACHE_DIR)."""
+    or in numba's CACHE_DIR)."""
     import glob
     import os
+    import numba
     from . import _kernels
     src = os.path.dirname(os.path.abspath(_kernels.__file__))
     dirs = [os.path.join(src, "__pycache__")]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        dirs.append(os.environ["NUMBA_CACHE_DIR"])
+    if numba.config.CACHE_DIR:                   # NUMBA_CACHE_DIR, or bowsynth._jit's fallback
+        dirs.append(numba.config.CACHE_DIR)
     return any(glob.glob(os.path.join(d, "**", "_kernels.exact_process*.nbi"), recursive=True)
                for d in dirs)
 

@@ -407,3 +407,12 @@ def test_unwritable_cache_falls_back_to_a_private_temporary_folder():
         for d, dirs, files in os.walk(base):
             os.chmod(d, 0o755)
         shutil.rmtree(base, ignore_errors=True)
+
+
+def test_a_preset_with_beta_1e_308_plays(tmp_path):
+    p = tmp_path / "b.toml"
+    p.write_text((ROOT / "presets" / "paper_gamma10.toml").read_text()
+                 .replace("beta = 0.1", "beta = 1e-308").replace("Gamma = 10.0", "Gamma = 0.0"))
+    for model in ("exact", "rom"):
+        y = bowsynth.render(str(p), 0.05, model=model)
+        assert y.size == 2400 and np.all(np.isfinite(y)) and 0.85 < np.max(np.abs(y)) < 0.9
