@@ -165,7 +165,8 @@ CLI_OPTS = ["--fs", "--model", "--v0", "--bow-force", "--position", "--pitch", "
 
 def fuzz_cli(rng, tmp):
     argv = ["render", "--duration", rng.choice(["0.01", "0.005", "1e-5", "-1", "nan", "0.02"]),
-            "--out", str(tmp / rng.choice(["o.wav", "o.mp3", "nope/o.wav", "n" * 260 + ".wav"])), "-f"]
+            "--out", str(tmp / rng.choice(["o.wav", "o.mp3", "nope/o.wav", "n" * 260 + ".wav",
+                                           "a\0.wav", "d" * 300 + "/x.wav", "o.wav/x.wav"])), "-f"]
     for _ in range(rng.randint(0, 4)):
         opt = rng.choice(CLI_OPTS)
         if opt == "--preset":

@@ -393,7 +393,10 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         warnings.warn(f"normalising to {normalize:g} dBFS takes a gain of {g_db:+.1f} dB (raw peak "
                       f"{peak_raw:.3g}): the signal is nearly silent (check v0, the force and the "
                       "position)", BowsynthWarning, stacklevel=2)
-    y = y * 10.0 ** (g_db / 20.0)
+    if g_db < 6000.0:
+        y = y * 10.0 ** (g_db / 20.0)
+    else:                                    # a subnormal peak: 10^(g/20) alone would overflow
+        y = y * 10.0 ** (g_db / 40.0) * 10.0 ** (g_db / 40.0)
     elapsed = time.perf_counter() - t_start
     info = {
         "bowsynth_version": __version__,
@@ -499,7 +502,15 @@ def check_target(out, overwrite: bool) -> Path:
     """Raise OutputFileError unless ``out`` is a .wav path whose WAV, sidecar and temporary
     names are legal in a writable folder and may be (over)written: an existing file or
     symlink (dangling too) needs ``overwrite``, a folder in the way is always refused."""
-    p = Path(out)
+    if not isinstance(out, (str, os.PathLike)) or "\0" in os.fspath(out):
+        raise OutputFileError(f"out = {clip(repr(out), 200)}: the output must be a path without NUL")
+    try:
+        return _check_target(Path(out), out, overwrite)
+    except OSError as e:                             # a folder name too long, a loop of links
+        raise OutputFileError(f"out = {clip(out, 200)!r}: {e.strerror or type(e).__name__}") from None
+
+
+def _check_target(p: Path, out, overwrite: bool) -> Path:
     if p.suffix.lower() != ".wav":
         raise OutputFileError(f"out = {clip(out, 200)!r}: the output must be a .wav file")
     folder = p.parent if str(p.parent) else Path(".")

@@ -247,6 +247,8 @@ def test_extreme_parameters_play_or_fail_cleanly(model, beta, xi, mu, Gamma, dt,
     (["render", "--preset", "a\0b"], ["preset"]),
     (["render", "--out", "/proc/x.wav"], ["cannot create a file"]),
     (["render", "--out", "n" * 251 + ".wav"], ["longer than the folder allows"]),
+    (["render", "--out", "a\0.wav"], ["without NUL"]),
+    (["render", "--out", "d" * 300 + "/x.wav"], ["too long"]),
     (["bench", "--seconds", "inf"], ["--seconds"]),
     (["bench", "--seconds", "1e-9"], ["--seconds"]),
     (["bench", "--repeats", "0"], ["--repeats"]),
@@ -416,3 +418,13 @@ def test_a_preset_with_beta_1e_308_plays(tmp_path):
     for model in ("exact", "rom"):
         y = bowsynth.render(str(p), 0.05, model=model)
         assert y.size == 2400 and np.all(np.isfinite(y)) and 0.85 < np.max(np.abs(y)) < 0.9
+
+
+def test_normalising_a_subnormal_peak_does_not_overflow(tmp_path):
+    # found by benchmarks/fuzz.py: a bow speed of 1e-308 m/s gives a peak of ~1e-320
+    p = tmp_path / "slow.toml"
+    p.write_text((ROOT / "presets" / "violin_d.toml").read_text()
+                 .replace("speed_m_s = 0.2", "speed_m_s = 1e-308"))
+    with pytest.warns(bowsynth.BowsynthWarning, match="nearly silent"):
+        y = bowsynth.render(str(p), 0.002)
+    assert np.all(np.isfinite(y)) and 0.85 < np.max(np.abs(y)) < 0.9
