@@ -63,6 +63,7 @@ MIN_DELAY = 5.0
 BLOCK = 4096                     # output samples per engine block
 MAX_QUIET_GAIN_DB = 60.0         # a normalisation gain above this is reported (a nearly silent note)
 MAX_SEED = 2 ** 63 - 1
+MIN_HIGHPASS = 0.1               # Hz: a lower corner is numerically no filter (poles at 1 - 1e-11)
 
 #: Body filters: a first-order tilt (+6 dB/octave from ``tilt_hz[0]`` to
 #: ``tilt_hz[1]``: the radiated pressure follows the body's velocity rather
@@ -302,6 +303,8 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     if gain is not None:
         gain = number(gain, "gain", -300.0, 300.0, what="dB")
     highpass = number(highpass, "highpass", 0.0, 0.2 * fs, False, True, what="Hz, 0 = off")
+    if 0.0 < highpass < MIN_HIGHPASS:
+        raise ParameterError(f"highpass = {highpass:g} Hz: 0 (off) or at least {MIN_HIGHPASS:g} Hz")
     smooth = number(smooth, "smooth", 0.0, 0.1, what="seconds")
     attack = None if attack is None else number(attack, "attack", 0.0, 3600.0, what="seconds")
     release = None if release is None else number(release, "release", 0.0, 3600.0, what="seconds")

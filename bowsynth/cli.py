@@ -101,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--body", choices=("none", "violin", "cello"), default=None,
                    help="body resonance filter (default: the preset's; none for paper presets)")
     a.add_argument("--highpass", type=float, default=10.0, metavar="HZ",
-                   help="DC-blocking high-pass (default: %(default)s; 0 = off)")
+                   help="DC-blocking high-pass, >= 0.1 Hz (default: %(default)s; 0 = off)")
     a.add_argument("--seed", type=int, default=0, help="dither seed, >= 0 (default: %(default)s)")
     a.add_argument("-f", "--force", "--overwrite", dest="overwrite", action="store_true",
                    help="overwrite an existing output file")
