@@ -124,7 +124,8 @@ def fuzz_api(rng, tmp):
         if rng.random() < 0.2:
             voice = Voice(model, p, dt=kw["dt"], max_delay=rng.choice([None, v, 1e12, 500]))
             voice.process(rng.choice([0, 5, -1, 2.5, 10 ** 30]))
-            voice.set_state(rng.choice([voice.get_state(), {"bogus": 1}, {"xf": np.zeros(3)}]))
+            voice.set_state(rng.choice([voice.get_state(), {"bogus": 1}, {"xf": np.zeros(3)},
+                                        {"xf": ["x"] * voice.xf.size}, [1, 2]]))
             return "ok"
         r = simulate(model, p, duration, controls=controls or None, **kw)
     except BowsynthError:
@@ -172,7 +173,7 @@ def fuzz_cli(rng, tmp):
         if opt == "--preset":
             val = rng.choice(["default", "violin_e", "paper_gamma10", "nosuch", "/dev/zero", "x" * 5000])
         elif opt == "--controls":
-            val = rng.choice(["/dev/zero", str(tmp), "/nonexistent.toml"])
+            val = rng.choice(["/dev/zero", str(tmp), "/nonexistent.toml", "a\0b.toml"])
         elif opt == "--fs" and rng.random() < 0.7:
             val = rng.choice(["8000", "44100", "384000"])
         else:

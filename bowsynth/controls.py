@@ -48,6 +48,7 @@ and optionally ``duration`` (seconds)::
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -283,6 +284,8 @@ def as_curve(spec: Any, *, name: str = "curve", fs: float | None = None) -> Curv
 # ---------------------------------------------------------------------------
 def load_control_file(path: "str | Path") -> tuple[dict, float | None]:
     """Read a TOML or JSON control file -> ({name: spec}, duration or None)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(f"control_file must be a path, got {quote(path)}")
     p = Path(path)
     data = load_file(p, "control file", "json" if p.suffix.lower() == ".json" else "toml")
     if not isinstance(data, dict):

@@ -174,7 +174,10 @@ class Voice:
                                  f"known: {', '.join(self._state_names)}")
         for k, v in state.items():
             dst = getattr(self, k)
-            a = np.asarray(v)
+            try:
+                a = np.asarray(v, dtype=dst.dtype)
+            except (TypeError, ValueError, OverflowError):
+                raise ParameterError(f"state[{k!r}] must be numbers, got {quote(v)}") from None
             if a.shape != dst.shape:
                 raise ParameterError(f"state[{k!r}] has shape {a.shape}, the voice's has {dst.shape}")
             dst[...] = a

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import os
 import sys
 from pathlib import Path
 from typing import Any, Iterable
@@ -159,13 +160,15 @@ def array_in_range(a: np.ndarray, name: str, lo: float, hi: float, lo_open: bool
 def read_limited(path: "str | Path", what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
     """The bytes of a file, at most ``limit`` of them (InputFileError beyond, or when
     it cannot be read)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(f"{what} must be a path, got {quote(path)}")
     p = Path(path)
     try:
         with open(p, "rb") as f:
             raw = f.read(limit + 1)
-    except OSError as e:
-        raise InputFileError(f"{clip(p, 200)}: cannot read {what}: "
-                             f"{e.strerror or type(e).__name__}") from None
+    except (OSError, ValueError) as e:           # ValueError: a NUL in the name
+        raise InputFileError(f"{clip(repr(str(p))[1:-1], 200)}: cannot read {what}: "
+                             f"{getattr(e, 'strerror', None) or e}") from None
     if len(raw) > limit:
         raise InputFileError(f"{clip(p, 200)}: {what} is larger than {limit} bytes; "
                              "is it the right file?")

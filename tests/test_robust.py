@@ -100,6 +100,10 @@ def test_control_files_limited_decoded_and_checked(tmp_path):
     assert time.perf_counter() - t0 < 5.0
     with pytest.raises(InputFileError, match="cannot read"):
         load_control_file(tmp_path)                      # a folder
+    with pytest.raises(InputFileError, match="embedded null byte"):
+        load_control_file("a\0b.toml")
+    with pytest.raises(ParameterError, match="must be a path"):
+        load_control_file(123)
     cases = {
         "a.json": (b'{"controls": {"v0": ' + b"[" * 100000 + b"]" * 100000 + b"}}", "nested too deeply"),
         "b.toml": ("[controls]\npitch = " + "1" * 401 + "\n", "pitch"),
@@ -142,6 +146,7 @@ def test_control_files_limited_decoded_and_checked(tmp_path):
     (lambda: Voice("exact", P, dt=0.01).process(2.5), "n (samples)"),
     (lambda: Voice("exact", P, dt=0.01).set_state({"foo": 1}), "unknown state key"),
     (lambda: Voice("rom", P, dt=0.01).set_state({"y": np.zeros(5)}), "shape"),
+    (lambda: Voice("rom", P, dt=0.01).set_state({"y": ["a", "b", "c"]}), "must be numbers"),
     (lambda: Voice("exact", HYP, dt=0.01).process(10, np.zeros((K.N_CTRL, 10))), "control"),
     (lambda: Voice("rom", HYP, dt=0.01).process(10, np.zeros((K.N_CTRL, 10))), "control"),
     (lambda: Voice("rom", P, dt=0.01, substeps=10 ** 400), "substeps"),
