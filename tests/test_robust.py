@@ -333,8 +333,8 @@ def test_ctrl_c_during_start_up_is_one_line_130(tmp_path):
     kernels' cache): one line, status 130 (or the death by SIGINT that Python chooses when
     an import machinery callback swallowed the KeyboardInterrupt: also 130 in a shell)."""
     seen = 0
-    for delay in (0.5, 1.0, 1.5):
-        p = subprocess.Popen([sys.executable, "-m", "bowsynth.cli", "render", "--duration", "2",
+    for delay in (0.4, 0.8, 1.6):                    # the whole run takes ~3.5 s here
+        p = subprocess.Popen([sys.executable, "-m", "bowsynth.cli", "render", "--duration", "30",
                               "--out", str(tmp_path / f"i{delay}.wav")], cwd=tmp_path, env=_env(),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -346,7 +346,7 @@ def test_ctrl_c_during_start_up_is_one_line_130(tmp_path):
         seen += 1
         assert p.returncode in (130, -signal.SIGINT), (p.returncode, err)
         assert err == "bowsynth: interrupted\n", err
-        assert not list(tmp_path.glob(f"i{delay}.wav*"))
+        assert not list(tmp_path.iterdir())
     assert seen
 
 
