@@ -81,7 +81,11 @@ def number(value: Any, name: str, lo: float = -math.inf, hi: float = math.inf,
         raise error(f"{name} must be a number in {rng}, got {quote(value)}")
     if isinstance(value, numbers.Integral):
         v = int(value)                     # exact comparison, no conversion overflow
-        if _outside(v, lo, hi, lo_open, hi_open) or abs(v) > sys.float_info.max:
+        if abs(v) > sys.float_info.max:
+            bounded = math.isfinite(lo) or math.isfinite(hi)
+            raise error(f"{name} = {quote(v)} is too large for a number"
+                        + (f"; valid: {rng}" if bounded else ""))
+        if _outside(v, lo, hi, lo_open, hi_open):
             raise error(f"{name} = {quote(v)} is outside the valid range {rng}")
         return float(v)
     try:
