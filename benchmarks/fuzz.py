@@ -159,23 +159,31 @@ def fuzz_extreme_grid(rng, tmp):
 CLI_VALUES = ["0", "-1", "1e-5", "0.01", "0.02", "nan", "inf", "-inf", "1" * 500, "1e400",
               "0:0, 0.01:0.1", "0:1, 0:2, 0:3", "0:0, 1:x", "x", "", "5e-324", "1e-308", "\x00",
               "é" * 300, "0:0 lin, 0.01:1 exp", "[1]", "2", "60", "-48", "1200"]
+CLI_VALID = {"--fs": ["8000", "44100", "96000"], "--model": ["exact", "rom"],
+             "--v0": ["0:0, 0.01:0.1", "0.05", "-0.2"], "--bow-force": ["0.5", "0:1, 0.01:0"],
+             "--position": ["0.1", "0.3", "0:0.1, 0.02:0.2"], "--pitch": ["0", "7", "0:0, 0.01:12"],
+             "--vibrato-rate": ["5", "0"], "--vibrato-depth": ["0", "30"], "--attack": ["0", "0.005"],
+             "--release": ["0", "0.005"], "--output": ["bridge_force", "friction", "contact_velocity"],
+             "--subtype": ["PCM_16", "PCM_24", "FLOAT"], "--normalize": ["-1", "-20"],
+             "--gain": ["0", "20"], "--oversample": ["2", "4"], "--body": ["none", "violin", "cello"],
+             "--highpass": ["0", "20"], "--seed": ["0", "7"]}
 CLI_OPTS = ["--fs", "--model", "--v0", "--bow-force", "--position", "--pitch", "--vibrato-rate",
             "--vibrato-depth", "--attack", "--release", "--output", "--subtype", "--normalize",
             "--gain", "--oversample", "--body", "--highpass", "--seed", "--preset", "--controls"]
 
 
 def fuzz_cli(rng, tmp):
-    argv = ["render", "--duration", rng.choice(["0.01", "0.005", "1e-5", "-1", "nan", "0.02"]),
-            "--out", str(tmp / rng.choice(["o.wav", "o.mp3", "nope/o.wav", "n" * 260 + ".wav",
-                                           "a\0.wav", "d" * 300 + "/x.wav", "o.wav/x.wav"])), "-f"]
+    bad_out = ["o.mp3", "nope/o.wav", "n" * 260 + ".wav", "a\0.wav", "d" * 300 + "/x.wav", "o.wav/x.wav"]
+    argv = ["render", "--duration", rng.choice(["0.01", "0.005", "0.02", "1e-5", "-1", "nan"]),
+            "--out", str(tmp / ("o.wav" if rng.random() < 0.7 else rng.choice(bad_out))), "-f"]
     for _ in range(rng.randint(0, 4)):
         opt = rng.choice(CLI_OPTS)
         if opt == "--preset":
             val = rng.choice(["default", "violin_e", "paper_gamma10", "nosuch", "/dev/zero", "x" * 5000])
         elif opt == "--controls":
             val = rng.choice(["/dev/zero", str(tmp), "/nonexistent.toml", "a\0b.toml"])
-        elif opt == "--fs" and rng.random() < 0.7:
-            val = rng.choice(["8000", "44100", "384000"])
+        elif rng.random() < 0.7:                  # mostly valid, so that renders run too
+            val = rng.choice(CLI_VALID[opt])
         else:
             val = rng.choice(CLI_VALUES)
         argv += [opt, val]
