@@ -87,6 +87,10 @@ def fuzz_valid_runs(rng, tmp):
     controls = {"v0": np.interp(np.linspace(0, 1, n), np.linspace(0, 1, len(knots)), knots)}
     if rng.random() < 0.5:
         controls["mu"] = np.interp(np.linspace(0, 1, n), [0, 1], [p["mu"], rng.uniform(0, 3)])
+    if rng.random() < 0.3:
+        controls["xi"] = np.interp(np.linspace(0, 1, n), [0, 1], [p["xi"], rng.uniform(0.1, 0.9)])
+    if rng.random() < 0.3:                          # a glide, up to a fifth either way
+        controls["dt"] = dt * 2.0 ** (rng.uniform(-7, 7) / 12 * np.linspace(0, 1, n))
     try:
         a = simulate(model, p, n * dt, dt=dt, controls=controls)
     except BowsynthError:

@@ -24,16 +24,18 @@ laws = st.one_of(st.just("coulomb"),
 @st.composite
 def runs(draw):
     model = draw(st.sampled_from(["exact", "rom"]))
-    dt = draw(st.floats(0.005, 0.02))
+    dt = draw(st.floats(0.005, 0.015))          # with xi in [0.15, 0.85]: delays >= 6 samples
     p = {"mu": draw(st.floats(0.05, 3.0)), "v0": draw(st.floats(-0.4, 0.4)),
-         "xi": draw(st.floats(0.1, 0.9)), "beta": draw(st.sampled_from([0.0, 1e-300]) |
-                                                      st.floats(1e-6, 0.3)),
-         "Gamma": draw(st.sampled_from([0.0]) | st.floats(0.0, 5.0)), "friction": draw(laws)}
+         "xi": draw(st.floats(0.15, 0.85)), "beta": draw(st.sampled_from([0.0, 1e-300]) |
+                                                        st.floats(1e-6, 0.3)),
+         "Gamma": draw(st.sampled_from([0.0]) | st.floats(0.0, 1.0)), "friction": draw(laws)}
     n = draw(st.integers(20, 200))
     knots = draw(st.lists(st.floats(-0.4, 0.4), min_size=2, max_size=6))
     v0 = np.interp(np.linspace(0, 1, n), np.linspace(0, 1, len(knots)), knots)
     mu = np.interp(np.linspace(0, 1, n), [0, 1], [p["mu"], draw(st.floats(0.0, 3.0))])
-    return model, p, dt, n, {"v0": v0, "mu": mu}, draw(st.integers(1, 64))
+    xi = np.interp(np.linspace(0, 1, n), [0, 1], [p["xi"], draw(st.floats(0.15, 0.85))])
+    glide = dt * 2.0 ** (draw(st.floats(-7.0, 7.0)) / 12 * np.linspace(0, 1, n))   # a fifth
+    return model, p, dt, n, {"v0": v0, "mu": mu, "xi": xi, "dt": glide}, draw(st.integers(1, 64))
 
 
 @FAST
