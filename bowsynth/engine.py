@@ -218,6 +218,10 @@ class Voice:
             if ctrl.shape != (K.N_CTRL, n):
                 raise ParameterError(f"controls must have shape ({K.N_CTRL}, {n}), got {ctrl.shape}")
             self._check_controls(ctrl, n)
+        return self._advance(n, ctrl)
+
+    def _advance(self, n: int, ctrl: np.ndarray):
+        """process() after the checks: ``ctrl`` is a valid C-contiguous (N_CTRL, n) block."""
         out = np.zeros((3, n))
         cap = 8 * n + 16
         ev_t = np.zeros(cap)
@@ -391,9 +395,10 @@ def simulate(model: str, params, duration: float, *, dt: float,
         t = np.concatenate(([0.0], np.cumsum(ctrl[K.C_DT][:-1])))
     sig = np.empty((3, n))
     evs = []
+    # every row is in range (_control_block) and the lines hold every delay: no per-block checks
     for start in range(0, n, block_size):
         stop = min(n, start + block_size)
-        out, ev = voice.process(stop - start, ctrl[:, start:stop])
+        out, ev = voice._advance(stop - start, np.ascontiguousarray(ctrl[:, start:stop]))
         sig[:, start:stop] = out
         evs.append(ev)
     events = np.concatenate(evs) if evs else np.empty(0, dtype=EVENT_DTYPE)
