@@ -49,9 +49,10 @@ from .controls import CONTROL_NAMES, ControlSet, as_curve, default_curves, load_
 from .driver import Driver, NoteSource
 from .dsp import BODY_MODES, BodyFilter, Decimator, SosChain, decimation_filter  # noqa: F401 (re-exported)
 from .errors import ParameterError
+from .validate import choice, integer, number
 from .presets import Preset, load_preset
-from .wavio import (DEFAULT_SUBTYPE, SUBTYPES, _atomic_write, _jsonable, check_target,  # noqa: F401
-                    quantize, sidecar_path, write_wav)
+from .wavio import (DEFAULT_SUBTYPE, MAX_SEED, SUBTYPES, _atomic_write, _jsonable,  # noqa: F401
+                    apply_gain, check_target, output_gain, quantize, sidecar_path, write_wav)
 
 OUTPUTS = ("bridge_force", "contact_velocity", "friction")
 DEFAULT_FS = 48000
@@ -62,6 +63,7 @@ ALIAS_RATIO = 200.0              # internal rate >= 200 f0 (see antialias_oversa
 MAX_OVERSAMPLE = 64
 MIN_DELAY = 5.0
 BLOCK = 4096                     # output samples per engine block
+MIN_HIGHPASS = 0.1               # Hz: a lower corner is numerically no filter (poles at 1 - 1e-11)
 
 
 
@@ -128,9 +130,9 @@ def _resolve_curves(preset: Preset, duration: float, fs: float, controls, contro
             duration = fdur
     if duration is None:
         duration = DEFAULT_DURATION
-    if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
-            or not (0.0 < duration <= 3600.0) or not math.isfinite(duration):
-        raise ParameterError(f"duration = {duration!r} must be in (0, 3600] seconds")
+    duration = number(duration, "duration", 0.0, 3600.0, True, False, what="seconds")
+    if round(duration * fs) < 1:
+        raise ParameterError(f"duration = {duration:g} s is shorter than half a sample at {fs} Hz")
     if controls:
         if not isinstance(controls, Mapping):
             raise ParameterError("controls must be a mapping name -> curve")
@@ -163,30 +165,24 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     from . import __version__          # here, not at import: __init__ may import this module
     t_start = time.perf_counter()
     pre = load_preset(preset)
-    if isinstance(fs, bool) or not isinstance(fs, (int, np.integer)) or not 8000 <= fs <= 384000:
-        raise ParameterError(f"fs = {fs!r} must be an integer sample rate in [8000, 384000] Hz")
-    fs = int(fs)
+    fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
     model = pre.model if model is None else model
-    if model not in ("exact", "rom"):
-        raise ParameterError(f"model = {model!r}; valid: exact, rom")
-    if output not in OUTPUTS:
-        raise ParameterError(f"output = {output!r}; valid: {', '.join(OUTPUTS)}")
+    choice(model, "model", ("exact", "rom"))
+    choice(output, "output", OUTPUTS)
     if gain is not None:
         normalize = None                     # a fixed gain replaces the normalisation
-    if normalize is not None and not (-120.0 <= normalize <= 0.0):
-        raise ParameterError(f"normalize = {normalize!r} must be a peak in [-120, 0] dBFS")
-    if gain is not None and not (-300.0 <= gain <= 300.0):
-        raise ParameterError(f"gain = {gain!r} must be in [-300, 300] dB")
-    if not (isinstance(highpass, (int, float)) and 0.0 <= highpass < 0.2 * fs):
-        raise ParameterError(f"highpass = {highpass!r} must be in [0, {0.2 * fs:g}) Hz (0 = off)")
-    if not (isinstance(smooth, (int, float)) and 0.0 <= smooth <= 0.1):
-        raise ParameterError(f"smooth = {smooth!r} must be in [0, 0.1] s")
-    for nm, v in (("attack", attack), ("release", release)):
-        if v is not None and not (isinstance(v, (int, float)) and 0.0 <= v <= 3600.0):
-            raise ParameterError(f"{nm} = {v!r} must be in [0, 3600] s")
+    if normalize is not None:
+        normalize = number(normalize, "normalize", -120.0, 0.0, what="sample peak in dBFS")
+    if gain is not None:
+        gain = number(gain, "gain", -300.0, 300.0, what="dB")
+    highpass = number(highpass, "highpass", 0.0, 0.2 * fs, False, True, what="Hz, 0 = off")
+    if 0.0 < highpass < MIN_HIGHPASS:
+        raise ParameterError(f"highpass = {highpass:g} Hz: 0 (off) or at least {MIN_HIGHPASS:g} Hz")
+    smooth = number(smooth, "smooth", 0.0, 0.1, what="seconds")
+    attack = None if attack is None else number(attack, "attack", 0.0, 3600.0, what="seconds")
+    release = None if release is None else number(release, "release", 0.0, 3600.0, what="seconds")
     body = ("none" if pre.paper else pre.body) if body is None else body
-    if body != "none" and body not in BODY_MODES:
-        raise ParameterError(f"body = {body!r}; valid: none, {', '.join(BODY_MODES)}")
+    choice(body, "body", ("none",) + tuple(BODY_MODES))
 
     curves, duration = _resolve_curves(pre, duration, fs, controls, control_file, attack, release)
     cs_probe = ControlSet(curves, pre, fs)
@@ -235,13 +231,8 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         raise InstabilityError("the rendered signal is not finite")
 
     peak_raw = float(np.max(np.abs(y))) if y.size else 0.0
-    if gain is not None:
-        g_db = float(gain)
-    elif normalize is not None:
-        g_db = (normalize - _db(peak_raw)) if peak_raw > 0 else 0.0
-    else:
-        g_db = 0.0
-    y = y * 10.0 ** (g_db / 20.0)
+    g_db = output_gain(peak_raw, normalize, gain)
+    y = apply_gain(y, g_db)
     elapsed = time.perf_counter() - t_start
     info = {
         "bowsynth_version": __version__,
@@ -323,6 +314,7 @@ def render(preset="default", duration: float | None = None, *, fs: int = DEFAULT
     if normalize is not None and gain is not None:
         normalize = None
     if out is not None:
+        integer(seed, "seed", 0, MAX_SEED, what="dither seed")
         check_target(out, overwrite)
     r = render_full(preset, duration, fs=fs, model=model, controls=controls,
                     control_file=control_file, output=output, oversample=oversample, body=body,

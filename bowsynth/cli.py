@@ -6,9 +6,14 @@
 ``bowsynth sweep``    parameter sweeps and regime maps (bowsynth.experiments)
 ``bowsynth analyze``  pitch of a WAV file (bowsynth.analysis)
 
-Exit status: 0 success, 1 a failure that is not the input's fault (the
-engine went unstable, the disk is full), 2 bad input (one line on stderr),
-130 interrupted.
+Exit status: 0 success; 2 every failure the user can cause (a
+:class:`~bowsynth.errors.BowsynthError`: bad parameters, input or output
+files, a run that went unstable or would need unbounded work), one line on
+stderr; 1 a failure that is not the input's fault (the disk is full, an
+internal error: one line, ``--debug`` shows the traceback); 130 interrupted
+(Ctrl-C at any moment, start-up included).  Warnings (a huge normalisation
+gain, an all-zero output, no writable numba cache) are ``bowsynth: warning:``
+lines.
 
 Two flags of the issue's synopsis collide (``--force`` for the bow force and
 for overwriting).  Here ``--bow-force`` is the bow force and ``--force``
@@ -21,7 +26,10 @@ import math
 import sys
 import time
 
-from .errors import BowsynthError, InstabilityError, ParameterError
+from .errors import BowsynthError, BowsynthWarning
+
+#: longest message line printed (a longer one is cut, its length stated)
+MAX_LINE = 400
 
 CURVE_HELP = ("a constant, or breakpoints 't:v, t:v [lin|exp|step], ...' (seconds); "
               "see bowsynth.controls")
@@ -46,7 +54,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (exit status 2)."""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {_one_line(message)}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "string, sample-exact stick/slip).", allow_abbrev=False)
     from . import __version__
     p.add_argument("--version", action="version", version=f"bowsynth {__version__}")
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback of an error (accepted anywhere on the line)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
@@ -94,8 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--body", choices=("none", "violin", "cello"), default=None,
                    help="body resonance filter (default: the preset's; none for paper presets)")
     a.add_argument("--highpass", type=float, default=10.0, metavar="HZ",
-                   help="DC-blocking high-pass (default: %(default)s; 0 = off)")
-    a.add_argument("--seed", type=int, default=0, help="dither seed (default: %(default)s)")
+                   help="DC-blocking high-pass, >= 0.1 Hz (default: %(default)s; 0 = off)")
+    a.add_argument("--seed", type=int, default=0, help="dither seed, >= 0 (default: %(default)s)")
     a.add_argument("-f", "--force", "--overwrite", dest="overwrite", action="store_true",
                    help="overwrite an existing output file")
     a.add_argument("-q", "--quiet", action="store_true", help="no summary line")
@@ -127,8 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_bench(args) -> int:
     from . import bench
-    if not (args.seconds > 0 and args.repeats >= 1):
-        raise ParameterError("bench: --seconds must be > 0 and --repeats >= 1")
+    bench.check_args(args.seconds, args.repeats)
     argv = ["--seconds", str(args.seconds), "--repeats", str(args.repeats)]
     if args.json:
         argv.append("--json")
@@ -145,6 +154,7 @@ class _Progress:
         self.shown = False
 
     def __call__(self, frac: float):
+        check_interrupt()
         if not self.tty:
             return
         el = time.perf_counter() - self.t0
@@ -164,8 +174,10 @@ class _Progress:
 
 
 def cmd_render(args) -> int:
-    from .audio import check_target, render_full, write_wav
+    from .audio import MAX_SEED, check_target, render_full, write_wav
     from .presets import load_preset
+    from .validate import integer
+    integer(args.seed, "--seed", 0, MAX_SEED, what="dither seed")
     pre = load_preset(args.preset)
     out = args.out if args.out is not None else f"{pre.name}.wav"
     check_target(out, args.overwrite)                 # fail before the render, not after
@@ -179,6 +191,7 @@ def cmd_render(args) -> int:
         print("bowsynth: compiling the engine's kernels on first use (about a minute; "
               "cached afterwards)", file=sys.stderr)
     bar = _Progress()
+    check_interrupt()
     try:
         r = render_full(pre, args.duration, fs=args.fs, model=args.model, controls=controls,
                         control_file=args.controls, output=args.output, oversample=args.oversample,
@@ -187,6 +200,7 @@ def cmd_render(args) -> int:
     finally:
         bar.done()
     r.info["command"] = "bowsynth " + " ".join(args.argv)
+    check_interrupt()
     meta = write_wav(out, r.samples, r.fs, subtype=args.subtype, overwrite=args.overwrite,
                      seed=args.seed, info=r.info)
     i = r.info
@@ -230,50 +244,138 @@ def cmd_presets(args) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point; returns the exit status (also when called from Python)."""
+    """Entry point; returns the exit status (also when called from Python).
+
+    Everything, the engine's imports included, runs inside the handlers: a
+    BowsynthError is one line and status 2, Ctrl-C one line and 130, anything
+    else one line and 1 (``--debug``: the traceback too)."""
+    debug = False
+    previous = _catch_sigint()
+    try:
+        argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
+        debug = "--debug" in argv
+        argv = [a for a in argv if a != "--debug"]
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", BowsynthWarning)
+            warnings.showwarning = _show_warning
+            return _run(argv)
+    except KeyboardInterrupt:
+        print("bowsynth: interrupted", file=sys.stderr)
+        return 130
+    except Terminated:
+        print("bowsynth: terminated", file=sys.stderr)
+        return 143
+    except BrokenPipeError:                          # e.g. `bowsynth presets | head`
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except BowsynthError as e:
+        _traceback(debug)
+        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except OSError as e:                             # the disk, not the input
+        _traceback(debug)
+        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
+        return 1
+    except Exception as e:                           # a bug: say so, briefly
+        _traceback(debug)
+        print(f"bowsynth: internal error: {type(e).__name__}: {_one_line(e)}"
+              f"{'' if debug else ' (run with --debug for the traceback)'}", file=sys.stderr)
+        return 1
+    finally:
+        _restore_sigint(previous)
+
+
+_interrupted = False
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised where the program is so that temporary files are removed
+    (exit status 143 = 128 + SIGTERM)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated
+
+
+def _on_sigint(signum, frame):
+    global _interrupted
+    _interrupted = True
+    raise KeyboardInterrupt
+
+
+def _catch_sigint():
+    """Note every Ctrl-C: Python drops a KeyboardInterrupt raised inside some import
+    machinery callbacks ("Exception ignored in ..."), so the flag is checked again
+    (check_interrupt) before the render and before writing."""
+    global _interrupted
+    _interrupted = False
+    import signal
+    previous = {}
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous[signal.SIGINT] = signal.signal(signal.SIGINT, _on_sigint)
+        if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+            previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:                           # not the main thread: leave it alone
+        pass
+    return previous
+
+
+def _restore_sigint(previous) -> None:
+    import signal
+    for sig, handler in (previous or {}).items():
+        signal.signal(sig, handler)
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C arrived that Python swallowed."""
+    if _interrupted:
+        raise KeyboardInterrupt
+
+
+def _run(argv) -> int:
     parser = build_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)
         args.argv = argv
     except SystemExit as e:                      # --help, --version, usage errors
         return int(e.code) if isinstance(e.code, int) else (0 if e.code is None else 2)
-    try:
-        return args.func(args)
-    except KeyboardInterrupt:
-        print("bowsynth: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:                          # e.g. `bowsynth presets | head`
-        import os
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except InstabilityError as e:
-        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
-        return 1
-    except BowsynthError as e:
-        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
-        return 1
+    return args.func(args)
+
+
+def _traceback(debug: bool) -> None:
+    if debug:
+        import traceback
+        traceback.print_exc()
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    if issubclass(category, BowsynthWarning):
+        print(f"bowsynth: warning: {_one_line(message)}", file=sys.stderr)
+    else:
+        print(f"bowsynth: warning: {category.__name__}: {_one_line(message)}", file=sys.stderr)
 
 
 def _kernels_cached() -> bool:
     """Whether numba's cache holds compiled engine kernels (it lives next to the source,
-    or in NUMBA_CACHE_DIR)."""
+    or in numba's CACHE_DIR)."""
     import glob
     import os
+    import numba
     from . import _kernels
     src = os.path.dirname(os.path.abspath(_kernels.__file__))
     dirs = [os.path.join(src, "__pycache__")]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        dirs.append(os.environ["NUMBA_CACHE_DIR"])
+    if numba.config.CACHE_DIR:                   # NUMBA_CACHE_DIR, or bowsynth._jit's fallback
+        dirs.append(numba.config.CACHE_DIR)
     return any(glob.glob(os.path.join(d, "**", "_kernels.exact_process*.nbi"), recursive=True)
                for d in dirs)
 
 
-def _one_line(e: BaseException) -> str:
-    return " ".join(str(e).split())
+def _one_line(e) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= MAX_LINE else f"{text[:MAX_LINE]}... ({len(text)} characters)"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -41,7 +41,6 @@ and last release of Helmholtz motion (a force ramp shows the hysteresis).
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -55,7 +54,9 @@ import numpy as np
 from .errors import InputFileError, ParameterError
 from .presets import load_preset
 from .voicepool import INSTRUMENTS, REACH, TOP_REACH, key_of
-from .wavio import _atomic_write, _jsonable, check_target, write_wav
+from .validate import integer, number
+from .wavio import (MAX_SEED, apply_gain, atomic_outputs, check_json_target, check_target,
+                    json_writer, output_gain, write_wav)
 
 DEFAULT_FS = 48000
 DEFAULT_TAIL_S = 10.0
@@ -394,21 +395,15 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     from . import __version__
     from .stream import MidiStream, load_map
     t_start = time.perf_counter()
-    if isinstance(fs, bool) or not isinstance(fs, (int, np.integer)) or not 8000 <= fs <= 384000:
-        raise ParameterError(f"fs = {fs!r} must be an integer sample rate in [8000, 384000] Hz")
-    if isinstance(tail, bool) or not isinstance(tail, (int, float)) or not 0.0 <= tail <= 60.0:
-        raise ParameterError(f"tail = {tail!r} must be in [0, 60] s")
-    if not (isinstance(normalize, (int, float)) and -120.0 <= normalize <= 0.0):
-        raise ParameterError(f"normalize = {normalize!r} must be a peak in [-120, 0] dBFS")
-    if not (isinstance(block, int) and block >= 1):
-        raise ParameterError(f"block = {block!r} must be a positive integer")
-    for target in (out, report):
-        if target is not None and not overwrite and Path(target).exists():
-            raise ParameterError(f"{target} exists; use --force (overwrite=True) to replace it")
+    fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
+    tail = number(tail, "tail", 0.0, 60.0, what="seconds")
+    normalize = number(normalize, "normalize", -120.0, 0.0, what="sample peak in dBFS")
+    block = integer(block, "block", 1, 1 << 20, what="samples")
     if out is not None:
+        integer(seed, "seed", 0, MAX_SEED, what="dither seed")
         check_target(out, overwrite)
-    if report is not None and not Path(report).parent.is_dir():
-        raise ParameterError(f"report = {str(report)!r}: folder {str(Path(report).parent)!r} does not exist")
+    if report is not None:
+        check_json_target(report, overwrite)
     cm = load_map(cmap)
     score = read_midi(path, fs)
     plan, info, notices = plan_instruments(score, preset)
@@ -449,8 +444,8 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     if mono:
         y = 0.5 * (y[:, 0] + y[:, 1])
     peak_raw = float(np.max(np.abs(y))) if y.size else 0.0
-    g_db = (normalize - _db(peak_raw)) if peak_raw > 0 else 0.0
-    y = y * 10.0 ** (g_db / 20.0)
+    g_db = output_gain(peak_raw, normalize)
+    y = apply_gain(y, g_db)
     fs_int = fs * os_f
     notes = [note_report(r, fs_int, end * os_f) for r in perf.notes]
     elapsed = time.perf_counter() - t_start
@@ -466,16 +461,12 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
         "peak_dbfs": _db(float(np.max(np.abs(y)))) if y.size else -math.inf,
         "render_seconds": elapsed, "notices": list(notices), "notes": notes,
     }
-    if out is not None:
-        meta = write_wav(out, y, fs, subtype=subtype, overwrite=overwrite, seed=seed, info=meta)
-    if report is not None:
-        rp = Path(report)
-
-        def w_json(tmp):
-            with open(tmp, "w", encoding="utf-8") as f:
-                json.dump(_jsonable({"midi_file": score.path, "fs": fs, "notes": notes}), f, indent=1)
-                f.write("\n")
-        _atomic_write(rp, w_json)
+    extra = () if report is None else ((report, {"midi_file": score.path, "fs": fs, "notes": notes}),)
+    if out is not None:                  # the WAV, its sidecar and the report appear together
+        meta = write_wav(out, y, fs, subtype=subtype, overwrite=overwrite, seed=seed, info=meta,
+                         extra=extra)
+    elif extra:
+        atomic_outputs([report], [json_writer(extra[0][1])], overwrite=overwrite)
     return MidiRendered(samples=y, fs=fs, info=meta, notes=notes, notices=list(notices))
 
 

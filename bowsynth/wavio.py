@@ -9,15 +9,19 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
+import warnings
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import BowsynthWarning, OutputFileError, ParameterError
+from .validate import clip, integer
 
 SUBTYPES = ("PCM_16", "PCM_24", "FLOAT")
 DEFAULT_SUBTYPE = "PCM_24"
+MAX_SEED = 2 ** 63 - 1
 
 
 def sidecar_path(out) -> Path:
@@ -27,20 +31,56 @@ def sidecar_path(out) -> Path:
 
 
 def check_target(out, overwrite: bool) -> Path:
-    """Raise ParameterError unless ``out`` is a writable .wav path that may be (over)written."""
-    p = Path(out)
-    if p.suffix.lower() != ".wav":
-        raise ParameterError(f"out = {str(out)!r}: the output must be a .wav file")
+    """Raise OutputFileError unless ``out`` is a .wav path whose WAV, sidecar and temporary
+    names are legal in a writable folder and may be (over)written: an existing file or
+    symlink (dangling too) needs ``overwrite``, a folder in the way is always refused."""
+    return _checked(out, overwrite, ".wav", sidecar=True)
+
+
+def check_json_target(out, overwrite: bool) -> Path:
+    """As :func:`check_target`, for a JSON file of its own (a report): any name, no sidecar."""
+    return _checked(out, overwrite, None, sidecar=False)
+
+
+def _checked(out, overwrite: bool, suffix: str | None, *, sidecar: bool) -> Path:
+    if not isinstance(out, (str, os.PathLike)) or "\0" in os.fspath(out):
+        raise OutputFileError(f"out = {clip(repr(out), 200)}: the output must be a path without NUL")
+    try:
+        return _check_target(Path(out), out, overwrite, suffix, sidecar)
+    except OSError as e:                             # a folder name too long, a loop of links
+        raise OutputFileError(f"out = {clip(out, 200)!r}: {e.strerror or type(e).__name__}") from None
+
+
+def _check_target(p: Path, out, overwrite: bool, suffix: str | None, sidecar: bool) -> Path:
+    if suffix is not None and p.suffix.lower() != suffix:
+        raise OutputFileError(f"out = {clip(out, 200)!r}: the output must be a {suffix} file")
     folder = p.parent if str(p.parent) else Path(".")
     if not folder.is_dir():
-        raise ParameterError(f"out = {str(out)!r}: folder {str(folder)!r} does not exist")
-    if not overwrite:
-        for q in (p, sidecar_path(p)):
-            if q.exists():
-                raise ParameterError(f"{q} exists; use --force (overwrite=True) to replace it")
-    if p.is_dir():
-        raise ParameterError(f"out = {str(out)!r} is a folder")
+        raise OutputFileError(f"out = {clip(out, 200)!r}: folder {clip(folder, 200)!r} does not exist")
+    name_max = _name_max(folder)
+    for q in (p, sidecar_path(p)) if sidecar else (p,):
+        if len(os.fsencode(q.name)) > name_max:
+            raise OutputFileError(f"out = {clip(out, 200)!r}: the name {clip(q.name)!r} is longer than "
+                                  f"the folder allows ({name_max} bytes"
+                                  + ("; the sidecar adds '.json')" if sidecar else ")"))
+        if q.is_dir():
+            raise OutputFileError(f"{clip(q, 200)} is a folder; choose another output name")
+        if not overwrite and os.path.lexists(q):
+            what = "exists" if q.exists() else "exists (a dangling symlink)"
+            raise OutputFileError(f"{clip(q, 200)} {what}; use --force (overwrite=True) to replace it")
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError as e:
+        raise OutputFileError(f"out = {clip(out, 200)!r}: cannot create a file in folder "
+                              f"{clip(folder, 200)!r} ({e.strerror or type(e).__name__})") from None
     return p
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return 255
 
 
 def quantize(x: np.ndarray, subtype: str, *, seed: int = 0) -> tuple[np.ndarray, int]:
@@ -66,39 +106,135 @@ def quantize(x: np.ndarray, subtype: str, *, seed: int = 0) -> tuple[np.ndarray,
     return q, over
 
 
-def _atomic_write(path: Path, writer: Callable[[str], None]):
-    """Write through a temporary file in the target folder, renamed at the end."""
+PART_SUFFIX = ".part"
+
+
+def _temp_name(path: Path) -> Path:
+    """``.<name>.<pid>.<random>.part`` beside ``path``, never longer than a legal name."""
     folder = path.parent if str(path.parent) else Path(".")
-    while True:                    # like mkstemp, but with the umask's permissions
-        tmp = str(folder / f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}.part")
-        try:
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            break
-        except FileExistsError:
-            continue
+    name_max = _name_max(folder)
+    tail = f".{os.getpid()}.{os.urandom(4).hex()}{PART_SUFFIX}"
+    stem = "." + path.name
+    while len(os.fsencode(stem + tail)) > name_max:
+        stem = stem[:-1]
+    return folder / (stem + tail)
+
+
+def remove_stale_parts(path: Path) -> int:
+    """Remove temporary files of ``path`` left by a process that no longer runs (SIGKILL,
+    power loss); return how many.  Their names carry the writer's pid."""
+    folder = path.parent if str(path.parent) else Path(".")
+    removed = 0
     try:
-        writer(tmp)
-        os.replace(tmp, path)
-    except BaseException:
+        names = os.listdir(folder)
+    except OSError:
+        return 0
+    for stem in {"." + path.name, "." + sidecar_path(path).name}:
+        for name in names:
+            rest = name[len(stem):] if name.startswith(stem + ".") else ""
+            parts = rest.split(".")
+            if len(parts) != 4 or "." + parts[3] != PART_SUFFIX or not parts[1].isdigit():
+                continue
+            pid = int(parts[1])
+            if pid == os.getpid() or _alive(pid):
+                continue
+            try:
+                os.unlink(folder / name)
+                removed += 1
+            except OSError:
+                pass
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
+
+
+def _create(tmp: Path) -> None:
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))   # umask's permissions
+
+
+def atomic_outputs(targets, writers, *, overwrite: bool) -> None:
+    """Write several files so that they appear together or not at all.
+
+    Each writer fills a temporary file beside its target (removed on any
+    exception, Ctrl-C and SIGTERM included: the CLI turns SIGTERM into an
+    exception).  Then all are renamed with SIGINT and SIGTERM blocked, so a
+    signal cannot leave one file without the other; without ``overwrite`` a
+    target that appeared in the meantime is not replaced (a hard link, which
+    fails if the name exists).  Temporary files that a killed process left
+    (SIGKILL) are removed first.
+    """
+    import signal
+    targets = [Path(t) for t in targets]
+    for t in targets:
+        remove_stale_parts(t)
+    tmps = []
+    try:
+        for t, w in zip(targets, writers):
+            tmp = _temp_name(t)
+            while True:
+                try:
+                    _create(tmp)
+                    break
+                except FileExistsError:
+                    tmp = _temp_name(t)
+            tmps.append(tmp)
+            w(str(tmp))
+        block = {signal.SIGINT, signal.SIGTERM}
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, block)
+        done = []
         try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+            for t, tmp in zip(targets, tmps):
+                if overwrite:
+                    os.replace(tmp, t)
+                else:
+                    try:
+                        os.link(tmp, t)
+                    except FileExistsError:
+                        for d in done:               # keep the set consistent: none of ours
+                            os.unlink(d)
+                        raise OutputFileError(f"{clip(t, 200)} appeared while rendering; "
+                                              "use --force (overwrite=True) to replace it") from None
+                    os.unlink(tmp)
+                done.append(t)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    except BaseException:
+        for tmp in tmps:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
         raise
 
 
+def _atomic_write(path: Path, writer: Callable[[str], None], *, overwrite: bool = True):
+    """Write one file through a temporary file in the target folder, renamed at the end."""
+    atomic_outputs([path], [writer], overwrite=overwrite)
+
+
 def write_wav(out, samples: np.ndarray, fs: int, *, subtype: str = DEFAULT_SUBTYPE,
-              overwrite: bool = False, seed: int = 0, info: dict | None = None) -> dict:
+              overwrite: bool = False, seed: int = 0, info: dict | None = None,
+              extra: tuple = ()) -> dict:
     """Write a WAV (explicit subtype) and its sidecar JSON; return the sidecar dict.
 
     ``samples`` is mono ``(n,)`` or multichannel ``(n, channels)`` (stereo for MIDI).
 
     Samples beyond +-1 are clipped (PCM) and counted, never wrapped; 16 bit
-    gets seeded TPDF dither; 24 bit and float none.  Both files go through a
-    temporary file in the target folder; nothing is overwritten unless
-    ``overwrite``.
+    gets seeded TPDF dither; 24 bit and float none.  The WAV, its sidecar and
+    the ``extra`` files (pairs of path and JSON-able data, e.g. a MIDI
+    report) appear together or not at all (:func:`atomic_outputs`); nothing
+    is overwritten unless ``overwrite``.
     """
     import soundfile as sf
+    integer(seed, "seed", 0, MAX_SEED, what="dither seed")
     p = check_target(out, overwrite)
     data, clipped = quantize(np.asarray(samples, dtype=float), subtype, seed=seed)
     meta = dict(info or {})
@@ -110,14 +246,51 @@ def write_wav(out, samples: np.ndarray, fs: int, *, subtype: str = DEFAULT_SUBTY
     def w_wav(tmp):
         sf.write(tmp, data, fs, subtype=subtype, format="WAV")
 
-    def w_json(tmp):
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(_jsonable(meta), f, indent=1, allow_nan=True)
-            f.write("\n")
-
-    _atomic_write(p, w_wav)
-    _atomic_write(sidecar_path(p), w_json)
+    targets, writers = [p, sidecar_path(p)], [w_wav, json_writer(meta)]
+    for path, obj in extra:
+        targets.append(Path(path))
+        writers.append(json_writer(obj))
+    atomic_outputs(targets, writers, overwrite=overwrite)
     return meta
+
+
+def json_writer(obj) -> Callable[[str], None]:
+    """A writer for :func:`atomic_outputs`: ``obj`` as indented JSON (non-finite -> null)."""
+    def w(tmp):
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(_jsonable(obj), f, indent=1, allow_nan=True)
+            f.write("\n")
+    return w
+
+
+MAX_QUIET_GAIN_DB = 60.0         # a normalisation gain above this is reported (a nearly silent note)
+
+
+def output_gain(peak_raw: float, normalize: float | None, gain: float | None = None) -> float:
+    """The gain in dB of the output policy: a fixed ``gain``, or ``normalize`` (a sample
+    peak in dBFS) over the raw peak, else 0.  An all-zero signal and a normalisation
+    gain above MAX_QUIET_GAIN_DB are reported as BowsynthWarnings, not hidden."""
+    if gain is not None:
+        g_db = float(gain)
+    elif normalize is not None:
+        g_db = (normalize - 20.0 * math.log10(peak_raw)) if peak_raw > 0 else 0.0
+    else:
+        g_db = 0.0
+    if peak_raw == 0.0:
+        warnings.warn("the output is all zero (silent): the bow never set the string moving "
+                      "(check v0, the force and the position)", BowsynthWarning, stacklevel=3)
+    elif gain is None and normalize is not None and g_db > MAX_QUIET_GAIN_DB:
+        warnings.warn(f"normalising to {normalize:g} dBFS takes a gain of {g_db:+.1f} dB (raw peak "
+                      f"{peak_raw:.3g}): the signal is nearly silent (check v0, the force and the "
+                      "position)", BowsynthWarning, stacklevel=3)
+    return g_db
+
+
+def apply_gain(y: np.ndarray, g_db: float) -> np.ndarray:
+    """y * 10^(g_db/20), without overflow for the gains a subnormal peak needs."""
+    if g_db < 6000.0:
+        return y * 10.0 ** (g_db / 20.0)
+    return y * 10.0 ** (g_db / 40.0) * 10.0 ** (g_db / 40.0)
 
 
 def _jsonable(x):
