@@ -251,6 +251,8 @@ def main(argv=None) -> int:
     else one line and 1 (``--debug``: the traceback too)."""
     debug = False
     previous = _catch_sigint()
+    hook = sys.unraisablehook
+    sys.unraisablehook = _unraisable
     try:
         argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
         debug = "--debug" in argv
@@ -284,6 +286,7 @@ def main(argv=None) -> int:
               f"{'' if debug else ' (run with --debug for the traceback)'}", file=sys.stderr)
         return 1
     finally:
+        sys.unraisablehook = hook
         _restore_sigint(previous)
 
 
@@ -303,6 +306,17 @@ def _on_sigint(signum, frame):
     global _interrupted
     _interrupted = True
     raise KeyboardInterrupt
+
+
+def _unraisable(info) -> None:
+    """A Ctrl-C (or SIGTERM) that landed in a callback Python cannot raise from (numba's
+    and llvmlite's ctypes callbacks while a kernel compiles or loads): remembered for
+    check_interrupt, not printed as "Exception ignored"."""
+    global _interrupted
+    if isinstance(info.exc_value, (KeyboardInterrupt, Terminated)):
+        _interrupted = True
+        return
+    sys.__unraisablehook__(info)
 
 
 def _catch_sigint():

@@ -510,16 +510,20 @@ def add_subparser(sub):
 
 
 def cmd_midi(args) -> int:
-    from .cli import _Progress
+    from .cli import _Progress, check_interrupt
     out = args.out if args.out is not None else str(default_output(args.file))
     if not Path(args.file).is_file():
         raise InputFileError(f"{args.file}: MIDI file not found")
     check_target(out, args.overwrite)
     bar = _Progress()
+
+    def progress(frac):
+        check_interrupt()                # a Ctrl-C swallowed while a kernel compiled
+        bar(frac)
     try:
         r = render_midi(args.file, out=out, preset=args.preset, cmap=args.cmap, fs=args.fs,
                         tail=args.tail, mono=args.mono, report=args.report, subtype=args.subtype,
-                        overwrite=args.overwrite, progress=bar)
+                        overwrite=args.overwrite, progress=progress)
     finally:
         bar.done()
     i = r.info
