@@ -17,7 +17,6 @@ import argparse
 import contextlib
 import io
 import json
-import os
 import random
 import signal
 import sys

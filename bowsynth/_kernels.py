@@ -25,7 +25,6 @@ Conventions shared with :mod:`bowsynth.engine`:
 """
 import math
 
-import numpy as np
 from numba import njit
 
 from ._jit import CACHE

@@ -47,11 +47,11 @@ from scipy import signal as sps
 
 from .controls import CONTROL_NAMES, ControlSet, as_curve, default_curves, load_control_file
 from .driver import Driver, NoteSource
-from .dsp import BODY_MODES, BodyFilter, Decimator, SosChain, decimation_filter  # noqa: F401 (re-exported)
+from .dsp import BODY_MODES, BodyFilter, BodyFilterStream, Decimator, SosChain, decimation_filter  # noqa: F401 (re-exported)
 from .errors import ParameterError
 from .validate import choice, integer, number
 from .presets import Preset, load_preset
-from .wavio import (DEFAULT_SUBTYPE, MAX_SEED, SUBTYPES, _atomic_write, _jsonable,  # noqa: F401
+from .wavio import (DEFAULT_SUBTYPE, MAX_SEED, SUBTYPES, Spool, _atomic_write, _jsonable,  # noqa: F401
                     apply_gain, check_target, output_gain, quantize, sidecar_path, write_wav)
 
 OUTPUTS = ("bridge_force", "contact_velocity", "friction")
@@ -72,14 +72,30 @@ MIN_HIGHPASS = 0.1               # Hz: a lower corner is numerically no filter (
 # ---------------------------------------------------------------------------
 @dataclass
 class Rendered:
-    """What :func:`render_full` returns: ``samples`` at ``fs`` (gain applied),
+    """What :func:`render_full` returns: ``samples`` at ``fs`` (gain applied; None when
+    the render went to a ``spool``, which then holds the raw samples and the gain),
     ``info`` (everything the sidecar records), ``events`` (the engine's switch
     records, times in the engine's dimensionless time)."""
 
-    samples: np.ndarray
+    samples: np.ndarray | None
     fs: int
     info: dict
     events: np.ndarray | None = None
+    spool: Any = None
+
+
+def _post_block(post, x: np.ndarray, pieces: list, spool) -> float:
+    """Post-filter one output block (state carried), check it, keep or spool it; its peak."""
+    for f in post:
+        x = f.process(x[None, :])[0] if isinstance(f, BodyFilterStream) else f.process(x)
+    if not np.all(np.isfinite(x)):
+        from .errors import InstabilityError
+        raise InstabilityError("the rendered signal is not finite")
+    if spool is None:
+        pieces.append(x)
+    else:
+        spool.write(x)
+    return float(np.max(np.abs(x)))
 
 
 def _db(x: float) -> float:
@@ -156,8 +172,12 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
                 attack: float | None = None, release: float | None = None,
                 smooth: float = 0.005, keep_events: bool = False,
                 progress: Callable[[float], None] | None = None,
-                antialias: bool = True) -> Rendered:
+                antialias: bool = True, spool=None) -> Rendered:
     """Render a bowed note; see :func:`render` for the parameters.
+
+    ``spool`` (a :class:`bowsynth.wavio.Spool`): write the raw samples there
+    block by block instead of keeping them (a render of any length in
+    constant memory; :func:`bowsynth.wavio.write_wav` then takes the spool).
 
     ``keep_events`` returns the engine's switch records too; ``antialias=False``
     decimates by dropping samples (no filter; for measuring aliasing only).
@@ -212,27 +232,33 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     ctl = ControlSet(curves, pre, fs_int, smooth_s=smooth)
     dec = Decimator(os_f, None if antialias else np.r_[np.zeros(os_f - 1), 1.0, np.zeros(os_f - 1)])
     hp = SosChain(sps.butter(2, highpass, "highpass", fs=fs, output="sos")) if highpass > 0 else None
-    bf = BodyFilter(body, fs) if body != "none" else None
+    bf = BodyFilterStream(body, fs, 1) if body != "none" else None
 
     n_out = int(round(duration * fs))
     n_int = n_out * os_f
     scale = {"contact_velocity": pre.c, "friction": pre.T0, "bridge_force": pre.T0}[output]
     src = NoteSource(voice, ctl, output, scale, keep_events=keep_events)
-    y = Driver(src, [dec]).run(n_int, BLOCK * os_f, progress)[0][:n_out]
-    if y.size < n_out:
-        y = np.concatenate((y, np.zeros(n_out - y.size)))
+    # the post-filters run block by block with their state carried (the same samples as
+    # filtering the whole signal); the blocks are kept, or spooled to disk (constant memory)
+    post = [f for f in (hp, bf) if f is not None]
+    pieces, n_done, peak_raw = [], 0, 0.0
+    for x in Driver(src, [dec]).blocks(n_int, BLOCK * os_f, progress):
+        x = x[0][:n_out - n_done]
+        if x.size == 0:
+            continue
+        n_done += x.size
+        peak_raw = max(peak_raw, _post_block(post, x, pieces, spool))
+    if n_done < n_out:                       # the decimator's flush falls short: zeros, filtered too
+        peak_raw = max(peak_raw, _post_block(post, np.zeros(n_out - n_done), pieces, spool))
     t_engine, n_events, n_slips, evs = src.t_engine, src.n_events, src.n_slips, src.events
-    if hp is not None:
-        y = hp.process(y)
-    if bf is not None:
-        y = bf.process(y)
-    if not np.all(np.isfinite(y)):
-        from .errors import InstabilityError
-        raise InstabilityError("the rendered signal is not finite")
-
-    peak_raw = float(np.max(np.abs(y))) if y.size else 0.0
     g_db = output_gain(peak_raw, normalize, gain)
-    y = apply_gain(y, g_db)
+    if spool is None:
+        y = apply_gain(np.concatenate(pieces) if pieces else np.zeros(0), g_db)
+        peak_out = float(np.max(np.abs(y))) if y.size else 0.0
+    else:
+        y = None
+        spool.gain_db = g_db
+        peak_out = float(np.max(np.abs(apply_gain(np.array([peak_raw]), g_db))))
     elapsed = time.perf_counter() - t_start
     info = {
         "bowsynth_version": __version__,
@@ -244,7 +270,7 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         if pre.kind == "instrument" else "dimensionless",
         "f0_hz": pre.f0_hz, "body": body, "highpass_hz": highpass, "smooth_s": smooth,
         "gain_db": g_db, "normalize_dbfs": normalize if gain is None else None,
-        "peak_raw": peak_raw, "peak_dbfs": _db(float(np.max(np.abs(y)))) if y.size else -math.inf,
+        "peak_raw": peak_raw, "peak_dbfs": _db(peak_out) if n_out else -math.inf,
         "params_dimensionless": params, "scales": {"T0_N": pre.T0, "c_m_s": pre.c, "L_m": pre.L},
         "physical": pre.physical if pre.kind == "instrument" else None,
         "controls": {k: curves[k].describe() for k in CONTROL_NAMES},
@@ -256,7 +282,7 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         "decimation_taps": int(dec.h.size),
     }
     events = np.concatenate(evs) if keep_events and evs else None
-    return Rendered(samples=y, fs=fs, info=info, events=events)
+    return Rendered(samples=y, fs=fs, info=info, events=events, spool=spool)
 
 
 def render(preset="default", duration: float | None = None, *, fs: int = DEFAULT_FS,

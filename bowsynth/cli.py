@@ -174,7 +174,7 @@ class _Progress:
 
 
 def cmd_render(args) -> int:
-    from .audio import MAX_SEED, check_target, render_full, write_wav
+    from .audio import MAX_SEED, Spool, check_target, render_full, write_wav
     from .presets import load_preset
     from .validate import integer
     integer(args.seed, "--seed", 0, MAX_SEED, what="dither seed")
@@ -192,17 +192,18 @@ def cmd_render(args) -> int:
               "cached afterwards)", file=sys.stderr)
     bar = _Progress()
     check_interrupt()
-    try:
-        r = render_full(pre, args.duration, fs=args.fs, model=args.model, controls=controls,
-                        control_file=args.controls, output=args.output, oversample=args.oversample,
-                        body=args.body, highpass=args.highpass, normalize=normalize, gain=args.gain,
-                        attack=args.attack, release=args.release, progress=bar)
-    finally:
-        bar.done()
-    r.info["command"] = "bowsynth " + " ".join(args.argv)
-    check_interrupt()
-    meta = write_wav(out, r.samples, r.fs, subtype=args.subtype, overwrite=args.overwrite,
-                     seed=args.seed, info=r.info)
+    with Spool(out) as spool:            # the samples stream to disk: constant memory at any length
+        try:
+            r = render_full(pre, args.duration, fs=args.fs, model=args.model, controls=controls,
+                            control_file=args.controls, output=args.output, oversample=args.oversample,
+                            body=args.body, highpass=args.highpass, normalize=normalize, gain=args.gain,
+                            attack=args.attack, release=args.release, progress=bar, spool=spool)
+        finally:
+            bar.done()
+        r.info["command"] = "bowsynth " + " ".join(args.argv)
+        check_interrupt()
+        meta = write_wav(out, spool, r.fs, subtype=args.subtype, overwrite=args.overwrite,
+                         seed=args.seed, info=r.info)
     i = r.info
     if meta["clipped_samples"]:
         print(f"bowsynth: warning: {meta['clipped_samples']} samples clipped at full scale "

@@ -54,17 +54,21 @@ class Driver:
         y = np.stack([d.flush() for d in self.decimators])
         return self.post(y) if self.post is not None else y
 
+    def blocks(self, n_internal: int, block: int,
+               progress: Callable[[float], None] | None = None):
+        """Render ``n_internal`` samples in blocks of ``block``; yield every output piece,
+        the flush included (constant memory: nothing is kept)."""
+        for start in range(0, n_internal, block):
+            n = min(block, n_internal - start)
+            yield self.step(n)
+            if progress is not None:
+                progress((start + n) / n_internal)
+        yield self.flush()
+
     def run(self, n_internal: int, block: int,
             progress: Callable[[float], None] | None = None) -> np.ndarray:
         """Render ``n_internal`` samples in blocks of ``block``; every output, flush included."""
-        pieces = []
-        for start in range(0, n_internal, block):
-            n = min(block, n_internal - start)
-            pieces.append(self.step(n))
-            if progress is not None:
-                progress((start + n) / n_internal)
-        pieces.append(self.flush())
-        return np.concatenate(pieces, axis=1)
+        return np.concatenate(list(self.blocks(n_internal, block, progress)), axis=1)
 
 
 class NoteSource:

@@ -18,7 +18,7 @@ import numpy as np
 from . import _kernels as K
 from .errors import BowsynthError, InstabilityError, ParameterError
 from .friction import friction_law
-from .params import RANGES, StringParams, check_range
+from .params import RANGES, StringParams
 from .validate import array_in_range, finite_array, integer, interval, number, quote
 
 MODELS = ("exact", "rom")

@@ -55,7 +55,7 @@ from .errors import InputFileError, ParameterError
 from .presets import load_preset
 from .voicepool import INSTRUMENTS, REACH, TOP_REACH, key_of
 from .validate import integer, number
-from .wavio import (MAX_SEED, apply_gain, atomic_outputs, check_json_target, check_target,
+from .wavio import (MAX_SEED, Spool, apply_gain, atomic_outputs, check_json_target, check_target,
                     json_writer, output_gain, write_wav)
 
 DEFAULT_FS = 48000
@@ -356,7 +356,7 @@ class MidiRendered:
     """``samples`` (n, 2) float64 (or (n,) with mono) at ``fs``, normalised; ``notes`` the
     per-note report; ``info`` what the sidecar records; ``notices`` one line each."""
 
-    samples: np.ndarray
+    samples: np.ndarray | None
     fs: int
     info: dict
     notes: list
@@ -371,7 +371,8 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
                 tail: float = DEFAULT_TAIL_S, mono: bool = False, report=None,
                 normalize: float = -1.0, subtype: str = "PCM_24", overwrite: bool = False,
                 seed: int = 0, block: int = BLOCK,
-                progress: Callable[[float], None] | None = None) -> MidiRendered:
+                progress: Callable[[float], None] | None = None,
+                keep_samples: bool = True) -> MidiRendered:
     """Render a MIDI file as a bowed-string performance (see the module docstring).
 
     Parameters
@@ -387,12 +388,14 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     mono : fold the stereo mix to one channel.  report : path of a JSON report.
     normalize : sample peak in dBFS.  subtype, overwrite, seed : WAV options.
     block : stream block length (the output does not depend on it).
+    keep_samples : False (with ``out``): the performance streams to a temporary file
+        beside ``out`` instead of memory (any length in constant memory); ``samples``
+        is then None.
 
     Returns
     -------
     MidiRendered
     """
-    from . import __version__
     from .stream import MidiStream, load_map
     t_start = time.perf_counter()
     fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
@@ -409,7 +412,6 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     plan, info, notices = plan_instruments(score, preset)
     os_f = performance_oversampling(plan, info, fs)
     stream = MidiStream(fs, oversample=os_f, plan=plan, cmap=cm, notices=notices)
-    perf = stream.performer
     import mido
     for ch in sorted(plan):             # the file's end releases what is still held (and the pedal)
         for cc in (64, 123):
@@ -421,6 +423,21 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     ev = score.events
     last = score.end_sample
     cap = last + int(round(tail * fs))
+    spool = Spool(out, 1 if mono else 2) if (out is not None and not keep_samples) else None
+    try:
+        return _perform(stream, score, ev, last, cap, lat, block, mono, progress, spool, fs, os_f,
+                        plan, cm, notices, info, tail, normalize, out, report, subtype, overwrite,
+                        seed, t_start)
+    finally:
+        if spool is not None:
+            spool.close()
+
+
+def _perform(stream, score, ev, last, cap, lat, block, mono, progress, spool, fs, os_f, plan, cm,
+             notices, info, tail, normalize, out, report, subtype, overwrite, seed, t_start):
+    """The block loop of :func:`render_midi`, its report and its outputs."""
+    from . import __version__
+    perf = stream.performer
     pieces, i, pos = [], 0, 0
     while True:
         n = block
@@ -428,7 +445,16 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
         while i < len(ev) and ev[i][0] < pos + n:
             msgs.append((ev[i][0] - pos, ev[i][3]))
             i += 1
-        pieces.append(stream.process(n, msgs))
+        y = stream.process(n, msgs)
+        if not np.all(np.isfinite(y)):
+            from .errors import InstabilityError
+            raise InstabilityError(f"{score.path}: the rendered signal is not finite")
+        if mono:
+            y = 0.5 * (y[:, 0] + y[:, 1])
+        if spool is None:
+            pieces.append(y)
+        else:
+            spool.write(y.T if y.ndim == 2 else y)
         pos += n
         if progress is not None:
             progress(min(1.0, pos / max(1, last + lat)))
@@ -437,15 +463,18 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
             end = cap if q is None else min(cap, max(last + 1, -(-q // os_f)))
             if pos >= end + lat:
                 break
-    y = np.concatenate(pieces)[lat:lat + end]
-    if not np.all(np.isfinite(y)):
-        from .errors import InstabilityError
-        raise InstabilityError(f"{score.path}: the rendered signal is not finite")
-    if mono:
-        y = 0.5 * (y[:, 0] + y[:, 1])
-    peak_raw = float(np.max(np.abs(y))) if y.size else 0.0
+    if spool is None:
+        y = np.concatenate(pieces)[lat:lat + end]
+        peak_raw = float(np.max(np.abs(y))) if y.size else 0.0
+    else:
+        y = None
+        peak_raw = spool.peak_of(end, lat)
     g_db = output_gain(peak_raw, normalize)
-    y = apply_gain(y, g_db)
+    if spool is None:
+        y = apply_gain(y, g_db)
+    else:
+        spool.gain_db = g_db
+    peak_out = float(apply_gain(np.array([peak_raw]), g_db)[0])
     fs_int = fs * os_f
     notes = [note_report(r, fs_int, end * os_f) for r in perf.notes]
     elapsed = time.perf_counter() - t_start
@@ -458,13 +487,13 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
         "duration_s": end / fs, "samples": int(end), "channels": 1 if mono else 2,
         "last_event_s": last / fs, "tail_cap_s": tail, "latency_removed_samples": lat,
         "gain_db": g_db, "normalize_dbfs": normalize, "peak_raw_N": peak_raw,
-        "peak_dbfs": _db(float(np.max(np.abs(y)))) if y.size else -math.inf,
+        "peak_dbfs": _db(peak_out) if end else -math.inf,
         "render_seconds": elapsed, "notices": list(notices), "notes": notes,
     }
     extra = () if report is None else ((report, {"midi_file": score.path, "fs": fs, "notes": notes}),)
     if out is not None:                  # the WAV, its sidecar and the report appear together
-        meta = write_wav(out, y, fs, subtype=subtype, overwrite=overwrite, seed=seed, info=meta,
-                         extra=extra)
+        meta = write_wav(out, y if spool is None else spool, fs, subtype=subtype, overwrite=overwrite,
+                         seed=seed, info=meta, extra=extra, frames=end, start=0 if spool is None else lat)
     elif extra:
         atomic_outputs([report], [json_writer(extra[0][1])], overwrite=overwrite)
     return MidiRendered(samples=y, fs=fs, info=meta, notes=notes, notices=list(notices))
@@ -523,7 +552,7 @@ def cmd_midi(args) -> int:
     try:
         r = render_midi(args.file, out=out, preset=args.preset, cmap=args.cmap, fs=args.fs,
                         tail=args.tail, mono=args.mono, report=args.report, subtype=args.subtype,
-                        overwrite=args.overwrite, progress=progress)
+                        overwrite=args.overwrite, progress=progress, keep_samples=False)
     finally:
         bar.done()
     i = r.info

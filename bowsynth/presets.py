@@ -324,7 +324,6 @@ def _fmt_range(spec) -> str:
 
 def _check(where: str, key: str, value: Any, spec):
     typ, lo, hi, lo_open, hi_open, what = spec
-    rng = _fmt_range(spec)
     name = f"{where}: {key}"
     if typ == _NUM:
         return number(value, name, lo, hi, lo_open, hi_open, what=what, error=InputFileError)

@@ -90,20 +90,111 @@ def quantize(x: np.ndarray, subtype: str, *, seed: int = 0) -> tuple[np.ndarray,
     (seeded), round to integers (int16, or int32 with the 24 bits on top for
     PCM_24).  FLOAT: float32, nothing clipped (overs kept, counted).
     """
-    if subtype not in SUBTYPES:
-        raise ParameterError(f"subtype = {subtype!r}; valid: {', '.join(SUBTYPES)}")
-    over = int(np.count_nonzero(np.abs(x) > 1.0))
-    if subtype == "FLOAT":
-        return x.astype(np.float32), over
-    xc = np.clip(x, -1.0, 1.0)
-    if subtype == "PCM_16":
-        rng = np.random.default_rng(seed)
-        d = (rng.random(x.size) - rng.random(x.size)).reshape(x.shape)     # TPDF, +-1 LSB
-        q = np.rint(xc * 32767.0 + d)
-        clipped = over + int(np.count_nonzero(np.abs(q) > 32767.0))   # dither past full scale
-        return np.clip(q, -32768, 32767).astype(np.int16), clipped
-    q = np.rint(xc * 8388607.0).astype(np.int32) << 8
-    return q, over
+    q = Quantizer(subtype, seed=seed, total=np.asarray(x).size)
+    data = q.block(x)
+    return data, (q.over if subtype == "FLOAT" else q.clipped)
+
+
+class Quantizer:
+    """:func:`quantize` block by block, bit-identical to quantizing the whole signal.
+
+    ``total`` is the number of values of the whole signal (frames x channels):
+    the dither is the difference of two uniform streams, draws 0 .. total-1 and
+    total .. 2 total-1 of one PCG64 stream (the second generator is advanced by
+    ``total``), so blocks in order reproduce the whole-signal dither exactly.
+    """
+
+    def __init__(self, subtype: str, *, seed: int = 0, total: int):
+        if subtype not in SUBTYPES:
+            raise ParameterError(f"subtype = {subtype!r}; valid: {', '.join(SUBTYPES)}")
+        self.subtype = subtype
+        self.clipped = 0
+        self.over = 0
+        if subtype == "PCM_16":
+            self.rng_a = np.random.default_rng(seed)
+            self.rng_b = np.random.default_rng(seed)
+            self.rng_b.bit_generator.advance(int(total))
+
+    def block(self, x: np.ndarray) -> np.ndarray:
+        over = int(np.count_nonzero(np.abs(x) > 1.0))
+        self.over += over
+        if self.subtype == "FLOAT":
+            return x.astype(np.float32)
+        xc = np.clip(x, -1.0, 1.0)
+        if self.subtype == "PCM_16":
+            d = (self.rng_a.random(x.size) - self.rng_b.random(x.size)).reshape(x.shape)  # TPDF, +-1 LSB
+            q = np.rint(xc * 32767.0 + d)
+            self.clipped += over + int(np.count_nonzero(np.abs(q) > 32767.0))   # dither past full scale
+            return np.clip(q, -32768, 32767).astype(np.int16)
+        self.clipped += over
+        return np.rint(xc * 8388607.0).astype(np.int32) << 8
+
+
+class Spool:
+    """A long signal kept on disk instead of in memory: float64 frames appended block by
+    block to a temporary file beside the output (removed by :meth:`close`, and by the
+    next run after a SIGKILL: it is named like the other temporary files of ``target``).
+
+    ``gain_db`` (set when the whole signal is known) is applied as the frames are read
+    back; ``peak`` is the largest raw magnitude written.
+    """
+
+    READ_FRAMES = 1 << 16
+
+    def __init__(self, target, channels: int = 1):
+        self.path = _temp_name(Path(target))
+        self.channels = int(channels)
+        self.frames = 0
+        self.peak = 0.0
+        self.gain_db = 0.0
+        self._f = open(self.path, "w+b")
+
+    def write(self, y: np.ndarray) -> None:
+        """Append frames: ``(n,)`` for one channel or ``(channels, n)``."""
+        y = np.asarray(y, dtype=np.float64)
+        frames = y.reshape(self.channels, -1).T if y.ndim == 2 else y.reshape(-1, 1)
+        if frames.size:
+            self.peak = max(self.peak, float(np.max(np.abs(frames))))
+        self._f.write(np.ascontiguousarray(frames).tobytes())
+        self.frames += frames.shape[0]
+
+    def blocks(self, n_frames: int | None = None, start: int = 0):
+        """``n_frames`` frames from frame ``start`` (default: all), gain applied, in blocks:
+        (n,) or (n, channels)."""
+        avail = max(0, self.frames - int(start))
+        n_frames = avail if n_frames is None else min(int(n_frames), avail)
+        self._f.flush()
+        self._f.seek(8 * self.channels * int(start))
+        done = 0
+        while done < n_frames:
+            k = min(self.READ_FRAMES, n_frames - done)
+            raw = np.frombuffer(self._f.read(8 * k * self.channels), dtype=np.float64)
+            raw = raw.reshape(k, self.channels)
+            done += k
+            y = apply_gain(raw, self.gain_db)
+            yield y[:, 0] if self.channels == 1 else y
+
+    def peak_of(self, n_frames: int, start: int = 0) -> float:
+        """Largest raw magnitude of ``n_frames`` frames from ``start`` (a second pass)."""
+        g, self.gain_db = self.gain_db, 0.0
+        try:
+            return max((float(np.max(np.abs(b))) for b in self.blocks(n_frames, start) if b.size),
+                       default=0.0)
+        finally:
+            self.gain_db = g
+
+    def close(self) -> None:
+        self._f.close()
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 PART_SUFFIX = ".part"
@@ -220,12 +311,14 @@ def _atomic_write(path: Path, writer: Callable[[str], None], *, overwrite: bool 
     atomic_outputs([path], [writer], overwrite=overwrite)
 
 
-def write_wav(out, samples: np.ndarray, fs: int, *, subtype: str = DEFAULT_SUBTYPE,
+def write_wav(out, samples, fs: int, *, subtype: str = DEFAULT_SUBTYPE,
               overwrite: bool = False, seed: int = 0, info: dict | None = None,
-              extra: tuple = ()) -> dict:
+              extra: tuple = (), frames: int | None = None, start: int = 0) -> dict:
     """Write a WAV (explicit subtype) and its sidecar JSON; return the sidecar dict.
 
-    ``samples`` is mono ``(n,)`` or multichannel ``(n, channels)`` (stereo for MIDI).
+    ``samples`` is mono ``(n,)`` or multichannel ``(n, channels)`` (stereo for
+    MIDI), or a :class:`Spool` (``frames`` frames from ``start``, its gain applied),
+    which is written block by block in constant memory.
 
     Samples beyond +-1 are clipped (PCM) and counted, never wrapped; 16 bit
     gets seeded TPDF dither; 24 bit and float none.  The WAV, its sidecar and
@@ -236,15 +329,27 @@ def write_wav(out, samples: np.ndarray, fs: int, *, subtype: str = DEFAULT_SUBTY
     import soundfile as sf
     integer(seed, "seed", 0, MAX_SEED, what="dither seed")
     p = check_target(out, overwrite)
-    data, clipped = quantize(np.asarray(samples, dtype=float), subtype, seed=seed)
+    if isinstance(samples, Spool):
+        n = samples.frames - start if frames is None else min(int(frames), samples.frames - start)
+        channels = samples.channels
+        pieces = lambda: samples.blocks(n, start)            # noqa: E731
+    else:
+        x = np.asarray(samples, dtype=float)
+        n, channels = x.shape[0], (x.shape[1] if x.ndim == 2 else 1)
+        pieces = lambda: iter((x,))                          # noqa: E731
+    qz = Quantizer(subtype, seed=seed, total=n * channels)
     meta = dict(info or {})
-    meta.update({"wav": p.name, "subtype": subtype, "clipped_samples": clipped if subtype != "FLOAT" else 0,
-                 "over_full_scale_samples": int(np.count_nonzero(np.abs(samples) > 1.0)),
-                 "dither": "TPDF +-1 LSB" if subtype == "PCM_16" else "none",
-                 "dither_seed": seed if subtype == "PCM_16" else None})
 
     def w_wav(tmp):
-        sf.write(tmp, data, fs, subtype=subtype, format="WAV")
+        with sf.SoundFile(tmp, "w", samplerate=fs, channels=channels, subtype=subtype,
+                          format="WAV") as f:
+            for b in pieces():
+                f.write(qz.block(b))
+        meta.update({"wav": p.name, "subtype": subtype,
+                     "clipped_samples": qz.clipped if subtype != "FLOAT" else 0,
+                     "over_full_scale_samples": qz.over,
+                     "dither": "TPDF +-1 LSB" if subtype == "PCM_16" else "none",
+                     "dither_seed": seed if subtype == "PCM_16" else None})
 
     targets, writers = [p, sidecar_path(p)], [w_wav, json_writer(meta)]
     for path, obj in extra:

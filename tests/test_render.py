@@ -291,12 +291,11 @@ def test_no_overwrite_and_no_partial_file(tmp_path, short, monkeypatch):
     write_wav(p, short, FS, overwrite=True)
     before = p.read_bytes()
 
-    def interrupted(path, *a, **k):
-        with open(path, "wb") as f:
-            f.write(b"RIFF partial")
+    def interrupted(self, *a, **k):          # Ctrl-C after the header is on disk
+        self.flush()
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sf, "write", interrupted)
+    monkeypatch.setattr(sf.SoundFile, "write", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_wav(p, short, FS, overwrite=True)
     assert p.read_bytes() == before
