@@ -43,11 +43,11 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 import numpy as np
-from scipy import signal as sps
 
 from .controls import CONTROL_NAMES, ControlSet, as_curve, default_curves, load_control_file
 from .driver import Driver, NoteSource
-from .dsp import BODY_MODES, BodyFilter, BodyFilterStream, Decimator, SosChain, decimation_filter  # noqa: F401 (re-exported)
+from .dsp import (BODY_MODES, BodyFilter, BodyFilterStream, Decimator, SosChain,  # noqa: F401 (re-exported)
+                  butter2_highpass, decimation_filter)
 from .errors import ParameterError
 from .validate import choice, integer, number
 from .presets import Preset, load_preset
@@ -231,7 +231,7 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     voice = Voice(model, params, dt=dt0, max_delay=2.0 / (om * 2.0 * f_lo / fs_int) + 8.0)
     ctl = ControlSet(curves, pre, fs_int, smooth_s=smooth)
     dec = Decimator(os_f, None if antialias else np.r_[np.zeros(os_f - 1), 1.0, np.zeros(os_f - 1)])
-    hp = SosChain(sps.butter(2, highpass, "highpass", fs=fs, output="sos")) if highpass > 0 else None
+    hp = SosChain(butter2_highpass(highpass, fs)) if highpass > 0 else None
     bf = BodyFilterStream(body, fs, 1) if body != "none" else None
 
     n_out = int(round(duration * fs))

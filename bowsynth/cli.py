@@ -129,9 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="one JSON object on stdout")
     b.set_defaults(func=cmd_bench)
 
-    from . import analysis, experiments
+    from . import analysis, experiments, warmup
     analysis.add_parser(sub)
     experiments.add_parser(sub)
+    warmup.add_parser(sub)
     return p
 
 

@@ -55,8 +55,8 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
-from scipy.signal import oaconvolve
 
+from .dsp import convolve_valid
 from .errors import InputFileError, ParameterError
 from .validate import clip, load_file, number, parse_number, quote
 
@@ -367,7 +367,7 @@ class ControlSet:
             scale = np.max(np.abs(v)) + 1e-300
             if np.max(np.abs(np.diff(v, 2))) <= 1e-12 * scale:
                 return centre                    # linear here: the symmetric window keeps it
-            s = oaconvolve(v, self.kernel, mode="valid")
+            s = convolve_valid(v, self.kernel)
             # keep constant stretches bit-exact (rounding noise would make the engine
             # recompute its coefficients every sample)
             tol = 1e-12 * scale

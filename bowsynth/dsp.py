@@ -4,6 +4,14 @@
 ``render`` path), :class:`FirDecimator` (the same filter, causal and summed in a
 fixed order, so its output is bit-identical whatever the block size: the MIDI
 stream), :class:`SosChain`, :class:`BodyFilter` and :data:`BODY_MODES`.
+
+The few designs and filters the render needs are written here with numpy and
+numba (the classical closed forms: Kaiser's window and beta, the bilinear
+transform of a first-order shelf, the Butterworth high-pass and the
+constant-peak resonator; direct-form-II-transposed recursions with carried
+state; FFT convolution), so that rendering does not import scipy.signal,
+which took 0.7-0.9 s of every start (``tests/test_dsp.py`` checks each
+against scipy.signal).
 """
 from __future__ import annotations
 
@@ -11,7 +19,6 @@ import math
 
 import numba as nb
 import numpy as np
-from scipy import signal as sps
 
 from .errors import ParameterError
 
@@ -47,6 +54,95 @@ BODY_MODES = {
 
 
 # ---------------------------------------------------------------------------
+# designs and filters (numpy / numba; scipy.signal stays off the render path)
+# ---------------------------------------------------------------------------
+def kaiser_beta(atten_db: float) -> float:
+    """Kaiser's window parameter for a stopband attenuation in dB (Kaiser 1974)."""
+    a = float(atten_db)
+    if a > 50.0:
+        return 0.1102 * (a - 8.7)
+    if a > 21.0:
+        return 0.5842 * (a - 21.0) ** 0.4 + 0.07886 * (a - 21.0)
+    return 0.0
+
+
+def kaiser_lowpass(n: int, cutoff: float, beta: float) -> np.ndarray:
+    """Linear-phase windowed-sinc lowpass of n taps, ``cutoff`` in units of Nyquist,
+    Kaiser window ``beta``, scaled to DC gain 1."""
+    m = np.arange(n) - 0.5 * (n - 1)
+    h = cutoff * np.sinc(cutoff * m) * np.kaiser(n, beta)
+    return h / np.sum(h)
+
+
+def butter2_highpass(fc: float, fs: float) -> np.ndarray:
+    """Second-order Butterworth high-pass (bilinear transform, corner prewarped) as one
+    second-order section ``[[b0, b1, b2, 1, a1, a2]]``."""
+    k = math.tan(math.pi * fc / fs)
+    r2 = math.sqrt(2.0)
+    norm = 1.0 / (1.0 + r2 * k + k * k)
+    return np.array([[norm, -2.0 * norm, norm, 1.0, 2.0 * (k * k - 1.0) * norm,
+                      (1.0 - r2 * k + k * k) * norm]])
+
+
+def shelf1(w1: float, w2: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """First-order tilt H(s) = (1 + s/w1) / (1 + s/w2) by the bilinear transform
+    s = 2 fs (1 - 1/z) / (1 + 1/z): (b, a) with a[0] = 1."""
+    c1, c2 = 2.0 * fs / w1, 2.0 * fs / w2
+    return np.array([(c1 + 1.0) / (c2 + 1.0), (1.0 - c1) / (c2 + 1.0)]), \
+        np.array([1.0, (1.0 - c2) / (c2 + 1.0)])
+
+
+def peak_biquad(f0: float, q: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """Constant-peak resonator: gain 1 at f0, -3 dB bandwidth f0/q, zeros at DC and
+    Nyquist (the bilinear transform of s B / (s^2 + s B + w0^2), prewarped)."""
+    w0 = 2.0 * math.pi * f0 / fs
+    t = math.tan(0.5 * w0 / q)
+    g = 1.0 / (1.0 + t)
+    return (1.0 - g) * np.array([1.0, 0.0, -1.0]), np.array([1.0, -2.0 * g * math.cos(w0), 2.0 * g - 1.0])
+
+
+def freq_response(b, a, freqs, fs: float) -> np.ndarray:
+    """H(e^{j w}) of b/a at ``freqs`` Hz."""
+    zi = np.exp(-2j * math.pi * np.asarray(freqs, float) / fs)
+    return np.polyval(np.asarray(b)[::-1], zi) / np.polyval(np.asarray(a)[::-1], zi)
+
+
+@nb.njit(cache=True, _nrt=False)
+def _lfilter_df2t(b, a, x, z, y):
+    """y = b/a applied along axis 1 of x (a[0] = 1), direct form II transposed, state z
+    (channels, order) carried in place."""
+    order = z.shape[1]
+    for c in range(x.shape[0]):
+        for i in range(x.shape[1]):
+            xi = x[c, i]
+            yi = b[0] * xi + z[c, 0]
+            for k in range(order - 1):
+                z[c, k] = b[k + 1] * xi + z[c, k + 1] - a[k + 1] * yi
+            z[c, order - 1] = b[order] * xi - a[order] * yi
+            y[c, i] = yi
+
+
+def lfilter(b, a, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """IIR filter b/a (a[0] = 1) along the last axis of x (1-D or (channels, n)), the
+    state z of shape (channels, len(a) - 1) carried in place."""
+    x2 = np.atleast_2d(np.asarray(x, dtype=np.float64))
+    y = np.empty_like(x2)
+    _lfilter_df2t(np.asarray(b, float), np.asarray(a, float), np.ascontiguousarray(x2), z, y)
+    return y if np.ndim(x) == 2 else y[0]
+
+
+def convolve_valid(x: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """The 'valid' part of the convolution x * h (len(x) >= len(h)): direct for short
+    filters, by FFT for long ones."""
+    n, m = x.size, h.size
+    if m <= 64 or n * m <= 1 << 18:
+        return np.convolve(x, h, mode="valid")
+    size = 1 << int(math.ceil(math.log2(n + m - 1)))
+    full = np.fft.irfft(np.fft.rfft(x, size) * np.fft.rfft(h, size), size)
+    return full[m - 1:n]
+
+
+# ---------------------------------------------------------------------------
 # streaming filters
 # ---------------------------------------------------------------------------
 def decimation_filter(os_factor: int, *, atten_db: float = 100.0) -> np.ndarray:
@@ -55,11 +151,11 @@ def decimation_filter(os_factor: int, *, atten_db: float = 100.0) -> np.ndarray:
     if os_factor == 1:
         return np.ones(1)
     width = 2 * 0.093 / os_factor          # transition 0.4535..0.5465 fs_out, in internal-Nyquist units
-    beta = sps.kaiser_beta(atten_db)
+    beta = kaiser_beta(atten_db)
     n_est = (atten_db - 7.95) / (2.285 * math.pi * width) + 1     # Kaiser's length estimate
     k = int(math.ceil((n_est - 1) / (2 * os_factor)))
     n = 2 * os_factor * k + 1
-    return sps.firwin(n, 1.0 / os_factor, window=("kaiser", beta))
+    return kaiser_lowpass(n, 1.0 / os_factor, beta)
 
 
 class Decimator:
@@ -84,9 +180,9 @@ class Decimator:
         if b.size < N:
             self.buf = b
             return np.empty(0)
-        full = sps.oaconvolve(b, self.h, mode="valid") if b.size > 4 * N else \
-            np.convolve(b, self.h, mode="valid")
-        y = full[::self.os]
+        y = np.empty((1, (b.size - N) // self.os + 1))
+        _fir_decimate(self.h, b[None, :], self.os, y.shape[1], N - 1, y)   # only the kept outputs
+        y = y[0]
         self.buf = b[y.size * self.os:]
         return y
 
@@ -97,14 +193,17 @@ class Decimator:
 
 
 class SosChain:
-    """Cascade of second-order sections with state carried between blocks."""
+    """Cascade of second-order sections with state carried between blocks
+    (1-D signals, or ``channels`` rows filtered alike)."""
 
-    def __init__(self, sos: np.ndarray):
+    def __init__(self, sos: np.ndarray, channels: int = 1):
         self.sos = np.atleast_2d(sos)
-        self.zi = np.zeros((self.sos.shape[0], 2))
+        self.zi = np.zeros((self.sos.shape[0], channels, 2))
 
     def process(self, x):
-        y, self.zi = sps.sosfilt(self.sos, x, zi=self.zi)
+        y = np.asarray(x, dtype=np.float64)
+        for k, sec in enumerate(self.sos):
+            y = lfilter(sec[:3], sec[3:], y, self.zi[k])
         return y
 
 
@@ -117,30 +216,30 @@ class BodyFilter:
         spec = BODY_MODES[kind]
         f1, f2 = spec["tilt_hz"]
         w1, w2 = 2 * math.pi * f1, 2 * math.pi * f2
-        bt, at = sps.bilinear([1.0 / w1, 1.0], [1.0 / w2, 1.0], fs=fs)
+        bt, at = shelf1(w1, w2, fs)
         self.tilt = (bt, at)
         self.direct = spec["direct"]
         self.bank = []
         for f, q, g in spec["modes"]:
             if f < 0.45 * fs:
-                self.bank.append((g,) + tuple(sps.iirpeak(f, q, fs=fs)))
+                self.bank.append((g,) + peak_biquad(f, q, fs))
         h = self.response(np.array([1000.0]), fs, scaled=False)
         self.scale = 1.0 / abs(h[0])
 
     def response(self, freqs, fs, *, scaled=True):
         """Complex frequency response at ``freqs`` (Hz)."""
-        _, ht = sps.freqz(*self.tilt, worN=freqs, fs=fs)
+        ht = freq_response(*self.tilt, freqs, fs)
         h = np.full(freqs.shape, self.direct, dtype=complex)
         for g, b, a in self.bank:
-            h = h + g * sps.freqz(b, a, worN=freqs, fs=fs)[1]
+            h = h + g * freq_response(b, a, freqs, fs)
         return ht * h * (self.scale if scaled else 1.0)
 
     def process(self, x):
         """Filter a whole signal (starting from rest)."""
-        xt = sps.lfilter(*self.tilt, x)
+        xt = lfilter(*self.tilt, x, np.zeros((1, 1)))
         y = self.direct * xt
         for g, b, a in self.bank:
-            y = y + g * sps.lfilter(b, a, xt)
+            y = y + g * lfilter(b, a, xt, np.zeros((1, 2)))
         return self.scale * y
 
 
@@ -202,9 +301,8 @@ class BodyFilterStream:
         self.zb = [np.zeros((channels, max(len(a), len(b)) - 1)) for _, b, a in self.f.bank]
 
     def process(self, x: np.ndarray) -> np.ndarray:
-        xt, self.zt = sps.lfilter(*self.f.tilt, x, axis=1, zi=self.zt)
+        xt = lfilter(*self.f.tilt, x, self.zt)
         y = self.f.direct * xt
         for k, (g, b, a) in enumerate(self.f.bank):
-            yk, self.zb[k] = sps.lfilter(b, a, xt, axis=1, zi=self.zb[k])
-            y = y + g * yk
+            y = y + g * lfilter(b, a, xt, self.zb[k])
         return self.f.scale * y

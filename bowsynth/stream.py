@@ -63,10 +63,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import signal as sps
 
 from .driver import Driver
-from .dsp import BodyFilterStream, FirDecimator
+from .dsp import BodyFilterStream, FirDecimator, SosChain, butter2_highpass
 from .errors import InputFileError, ParameterError
 from .voicepool import (R_GL, R_GR, R_MU, R_SEMI, R_V0, R_VDEPTH, R_VRATE, R_XI, InstrumentPool,
                         INSTRUMENTS, MIN_SEMIS)
@@ -637,8 +636,7 @@ class MidiStream:
         self.decimator = FirDecimator(self.os, Performer.channels)
         self.latency = self.decimator.latency
         self.bodies = [BodyFilterStream(b, self.fs, 2) for b in BUSES] if body else None
-        self.hp = sps.butter(2, highpass, "highpass", fs=self.fs, output="sos") if highpass > 0 else None
-        self.hp_zi = np.zeros((self.hp.shape[0], 2, 2)) if self.hp is not None else None
+        self.hp = SosChain(butter2_highpass(highpass, self.fs), 2) if highpass > 0 else None
         self.gain = float(gain)
         self.driver = Driver(self.performer, self.decimator, self._post)
         self.frames = 0            # output samples rendered so far
@@ -650,7 +648,7 @@ class MidiStream:
         else:
             z = y[0:2] + y[2:4]
         if self.hp is not None:
-            z, self.hp_zi = sps.sosfilt(self.hp, z, axis=1, zi=self.hp_zi)
+            z = self.hp.process(z)
         return z * self.gain
 
     def push(self, frame: int, msg, *, last: bool = False):

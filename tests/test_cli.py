@@ -177,3 +177,10 @@ def test_progress_bar_only_on_a_terminal_and_only_for_long_renders(monkeypatch):
     bar(0.1)
     bar.done()
     assert s.text == ""
+
+
+def test_warmup_compiles_every_kernel_family(capsys):
+    from bowsynth.cli import main
+    assert main(["warmup"]) == 0
+    err = capsys.readouterr().err
+    assert "kernels compiled and cached" in err and "reference solvers" in err
