@@ -4,8 +4,9 @@ another exception, a crash or a hang (a case running longer than --timeout secon
 
     PYTHONPATH=. python3 benchmarks/fuzz.py --cases 1000 --seed 1
 
-Six families, ``--cases`` each: mutated presets (structural and byte-level), mutated
-control files (TOML and JSON), random valid engine runs (finite, independent of the
+Seven families, ``--cases`` each: mutated presets (structural and byte-level), mutated
+control files (TOML and JSON), byte-level mutants of a small multi-track MIDI file, random
+valid engine runs (finite, independent of the
 block size), the engine API with hostile values, the command line with hostile
 arguments, and (a quarter as many: they are slow) points of the issue's grid of extreme
 parameters.  Prints the outcome counts per family and every failure with the seed that
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
 from mutate import (CONTROL_JSON, CONTROL_TOML, PRESETS, check_control_file,  # noqa: E402
-                    check_preset_file, mutate_bytes, mutate_structure)
+                    check_midi_file, check_preset_file, midi_seed_file, mutate_bytes, mutate_structure)
 
 from bowsynth.cli import main as cli_main  # noqa: E402
 from bowsynth.engine import Voice, simulate  # noqa: E402
@@ -203,7 +204,15 @@ def fuzz_cli(rng, tmp):
     return "ok" if rc == 0 else "exit-2"
 
 
-FAMILIES = {"presets": fuzz_presets, "control_files": fuzz_controls, "valid_runs": fuzz_valid_runs,
+def fuzz_midi(rng, tmp):
+    path = tmp / "mutant.mid"
+    path.write_bytes(mutate_bytes(_MIDI, rng))
+    return check_midi_file(path)
+
+
+_MIDI = midi_seed_file()
+FAMILIES = {"presets": fuzz_presets, "control_files": fuzz_controls, "midi": fuzz_midi,
+            "valid_runs": fuzz_valid_runs,
             "api": fuzz_api, "cli": fuzz_cli, "extreme_grid": fuzz_extreme_grid}
 #: the grid's points are slow (dt = 1e-5 fits loss kernels of 50000 taps: ~4 s): a quarter
 SHARE = {"extreme_grid": 0.25}

@@ -129,3 +129,47 @@ def check_control_file(path: Path, render_s: float = 0.002) -> str:
             return "render-error"
     assert np.all(np.isfinite(y))
     return "ok"
+
+
+def midi_seed_file() -> bytes:
+    """A small type-1 file with what real files hold: two tracks, a tempo change on the
+    second, program changes, CC7/10/64/2, pitch bend, sysex, a text meta event, a chord."""
+    import io
+
+    import mido
+    mid = mido.MidiFile(type=1, ticks_per_beat=96)
+    t0, t1 = mido.MidiTrack(), mido.MidiTrack()
+    mid.tracks += [t0, t1]
+    t0.append(mido.MetaMessage("set_tempo", tempo=500000, time=0))
+    t0.append(mido.MetaMessage("text", text="fuzz", time=0))
+    t1.append(mido.Message("program_change", channel=0, program=40, time=0))
+    t1.append(mido.Message("sysex", data=[0x7E, 0x7F, 0x09, 0x01], time=0))
+    t1.append(mido.Message("control_change", channel=0, control=7, value=100, time=0))
+    t1.append(mido.Message("control_change", channel=0, control=10, value=40, time=0))
+    t1.append(mido.Message("note_on", channel=0, note=69, velocity=80, time=0))
+    t1.append(mido.Message("note_on", channel=0, note=76, velocity=70, time=0))
+    t1.append(mido.Message("control_change", channel=0, control=2, value=90, time=12))
+    t1.append(mido.Message("pitchwheel", channel=0, pitch=2000, time=12))
+    t1.append(mido.MetaMessage("set_tempo", tempo=400000, time=0))
+    t1.append(mido.Message("control_change", channel=0, control=64, value=127, time=0))
+    t1.append(mido.Message("note_off", channel=0, note=69, velocity=0, time=12))
+    t1.append(mido.Message("note_on", channel=9, note=38, velocity=100, time=0))
+    t1.append(mido.Message("note_off", channel=0, note=76, velocity=0, time=12))
+    t1.append(mido.Message("control_change", channel=0, control=64, value=0, time=0))
+    buf = io.BytesIO()
+    mid.save(file=buf)
+    return buf.getvalue()
+
+
+def check_midi_file(path: Path, tail: float = 0.05) -> str:
+    """'ok' or 'error' (a BowsynthError) for bowsynth.render_midi on ``path``; anything
+    else raises.  The tail is short so that a mutant stays cheap."""
+    from bowsynth.midi import render_midi
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            r = render_midi(path, tail=tail)
+        except BowsynthError:
+            return "error"
+    assert np.all(np.isfinite(r.samples))
+    return "ok"

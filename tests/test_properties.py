@@ -9,8 +9,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bowsynth.engine import simulate
-from mutate import (CONTROL_JSON, CONTROL_TOML, PRESETS, check_control_file, check_preset_file,
-                    mutate_bytes, mutate_structure)
+from mutate import (CONTROL_JSON, CONTROL_TOML, PRESETS, check_control_file, check_midi_file,
+                    check_preset_file, midi_seed_file, mutate_bytes, mutate_structure)
 
 FAST = settings(max_examples=20, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
@@ -78,3 +78,13 @@ def test_arbitrary_bytes_as_control_files(tmp_path_factory, data, name):
     path = tmp_path_factory.mktemp("b") / name
     path.write_bytes(data)
     assert check_control_file(path) in ("ok", "load-error", "render-error")
+
+
+@FAST
+@given(st.integers(0, 2 ** 32 - 1))
+def test_mutated_midi_files_render_or_fail_cleanly(tmp_path_factory, seed):
+    rng = random.Random(seed)
+    data = mutate_bytes(midi_seed_file(), rng)
+    path = tmp_path_factory.mktemp("m") / "mutant.mid"
+    path.write_bytes(data)
+    assert check_midi_file(path) in ("ok", "error")
