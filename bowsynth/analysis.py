@@ -524,6 +524,7 @@ def cmd_analyze(args) -> int:
     import json
     if not 0 < args.fmin < args.fmax:
         raise ParameterError(f"--fmin {args.fmin:g} / --fmax {args.fmax:g}: need 0 < fmin < fmax")
+    from .wavio import _jsonable
     out = analyze_wav(args.file, f0=args.f0, fmin=args.fmin, fmax=args.fmax, plot=args.plot)
-    print(json.dumps(out))
+    print(json.dumps(_jsonable(out), allow_nan=False))        # strict JSON: NaN -> null
     return 0

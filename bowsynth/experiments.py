@@ -48,6 +48,7 @@ import numpy as np
 
 from .analysis import Analysis, analyze, analyze_arrays, debounce, period0
 from .errors import InputFileError, ParameterError
+from .wavio import _jsonable
 
 SWEEPS = ("flattening", "hysteresis", "map", "attack")
 MODELS = ("exact", "rom", "reference")
@@ -813,13 +814,13 @@ def write_metadata(sweep: Sweep, out, summary, **info):
                             "reference": "ideal Helmholtz motion written into the modal state"},
         "summary": summary, **info,
     }
-    Path(str(out) + ".json").write_text(json.dumps(meta, indent=1, default=_json_default) + "\n")
+    Path(str(out) + ".json").write_text(json.dumps(_jsonable(meta), indent=1, default=_json_default,
+                                                   allow_nan=False) + "\n")
     return meta
 
 
 def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
+    """Anything JSON cannot hold (paths, ...) as its text (numbers: wavio._jsonable, NaN -> null)."""
     return str(o)
 
 
@@ -1082,7 +1083,8 @@ def cmd_sweep(args) -> int:
         plot_sweep(sweep, rows, summary, args.plot)
     if len(sweep.models) > 1 and sweep.kind != "hysteresis":
         print_comparison(sweep, rows)
-    print(json.dumps({"out": args.out, "rows": len(rows), "summary": summary}, default=_json_default))
+    print(json.dumps(_jsonable({"out": args.out, "rows": len(rows), "summary": summary}),
+                     default=_json_default, allow_nan=False))
     return 0
 
 

@@ -224,3 +224,17 @@ def test_cli_interrupt_keeps_finished_rows_and_resume_completes(tmp_path):
     assert r.stderr.count("] exact mu=") == 40 - kept
     rows = list(csv.DictReader(open(out)))
     assert len(rows) == 40 and len({r["mu"] for r in rows}) == 40
+
+
+def test_sweep_prints_strict_json_even_where_a_threshold_is_undefined(tmp_path, capsys):
+    """A loop that never reaches Helmholtz motion going up has no upward threshold: null, not NaN."""
+    from bowsynth.cli import main
+
+    def no_constants(name):
+        raise AssertionError(f"non-standard JSON constant {name}")
+    out = tmp_path / "loop.csv"
+    assert main(["sweep", "hysteresis", "--param", "mu", "--from", "0.02", "--to", "0.05", "--steps", "2",
+                 "--jobs", "1", "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out, parse_constant=no_constants)["summary"]["exact"]
+    assert summary["threshold_up"] is None
+    json.loads((tmp_path / "loop.csv.json").read_text(), parse_constant=no_constants)
