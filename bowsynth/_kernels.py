@@ -2220,3 +2220,35 @@ def control_bounds(ctrl, n, lo, hi):
             b = max(b, x)
         lo[k] = a
         hi[k] = b
+
+
+@njit(cache=CACHE, _nrt=False)
+def controls_check(ctrl, n, active, law, ranges, longest, lo, hi):
+    """Validate the control blocks ctrl[v, :, :n] of the active voices in one pass.
+
+    ``ranges[row]`` = (a, b, a_open, b_open): every value of the row must lie in
+    that interval (NaN never does); the friction rows are skipped for Coulomb
+    voices (unused).  ``longest[v]``: the longest delay (samples) the voice's lines
+    hold, needed 2 / (sqrt(1 - beta_max^2) dt_min) (inf: no lines).  ``lo``, ``hi``
+    (voices, N_CTRL) receive the row bounds.  Returns -1, or v * (N_CTRL + 1) + row of
+    the first violation (row N_CTRL: the delay lines are too short).
+    """
+    for v in range(ctrl.shape[0]):
+        if not active[v]:
+            continue
+        control_bounds(ctrl[v], n, lo[v], hi[v])
+        for row in range(ctrl.shape[1]):
+            if (row == C_RATIO or row == C_VC) and law[v] == LAW_COULOMB:
+                continue
+            a = ranges[row, 0]
+            b = ranges[row, 1]
+            for x in (lo[v, row], hi[v, row]):
+                ok = (a < x if ranges[row, 2] != 0.0 else a <= x) and \
+                     (x < b if ranges[row, 3] != 0.0 else x <= b)
+                if not ok:                  # NaN fails every comparison
+                    return v * (ctrl.shape[1] + 1) + row
+        if longest[v] < math.inf:
+            need = 2.0 / (math.sqrt(1.0 - hi[v, C_BETA] ** 2) * lo[v, C_DT])
+            if need > longest[v] * (1.0 + 1e-12):
+                return v * (ctrl.shape[1] + 1) + ctrl.shape[1]
+    return -1

@@ -38,6 +38,12 @@ CONTROL_RANGES = {"v0": RANGES["v0"], "mu": (0.0, RANGES["mu"][1], False, False)
                   "ratio": (0.0, 1.0, False, False), "vc": (0.0, math.inf, True, True)}
 #: longest delay line of the exact model (samples; 8 rows of float64: 256 MB)
 MAX_LINE = 1 << 22
+#: CONTROL_RANGES as the kernels' table (row: a, b, a_open, b_open)
+_RANGE_TABLE = np.zeros((K.N_CTRL, 4))
+for _name, _row in CONTROL_ROWS.items():
+    _a, _b, _ao, _bo = CONTROL_RANGES[_name]
+    _RANGE_TABLE[_row] = (_a, _b, float(_ao), float(_bo))
+_KINDS = np.asarray(EVENT_KINDS)
 #: longest block of Voice.process and longest simulate run (samples)
 MAX_BLOCK = 1 << 24
 MAX_SAMPLES = 1 << 25
@@ -221,13 +227,17 @@ class Voice:
         return self._advance(n, ctrl)
 
     def _advance(self, n: int, ctrl: np.ndarray):
-        """process() after the checks: ``ctrl`` is a valid C-contiguous (N_CTRL, n) block."""
-        out = np.zeros((3, n))
-        cap = 8 * n + 16
-        ev_t = np.zeros(cap)
-        ev_k = np.zeros(cap, dtype=np.int64)
-        ev_lb = np.zeros(cap)
-        ev_la = np.zeros(cap)
+        """process() after the checks: ``ctrl`` is a valid C-contiguous (N_CTRL, n) block.
+
+        The kernel writes into buffers kept between calls (no allocation per block but
+        the returned copies)."""
+        if getattr(self, "_nbuf", -1) != n:
+            cap = 8 * n + 16
+            self._nbuf = n
+            self._out = np.zeros((3, n))
+            self._ev = (np.zeros(cap), np.zeros(cap, dtype=np.int64), np.zeros(cap), np.zeros(cap))
+        out = self._out
+        ev_t, ev_k, ev_lb, ev_la = self._ev
         if self.model == "exact":
             ne = K.exact_process(ctrl, n, self.law, self.buf, self.taps, self.xf, self.xi,
                                  self.cells, self.cidx, self.work, out, ev_t, ev_k, ev_lb, ev_la, self.mmax,
@@ -242,34 +252,22 @@ class Voice:
             self._raise(K.ERR_NONFINITE, ctrl)
         ev = np.empty(ne, dtype=EVENT_DTYPE)
         ev["time"] = ev_t[:ne]
-        ev["kind"] = np.asarray(EVENT_KINDS)[ev_k[:ne]]
+        ev["kind"] = _KINDS[ev_k[:ne]]
         ev["lam_before"] = ev_lb[:ne]
         ev["lam_after"] = ev_la[:ne]
-        return out, ev
+        return out.copy(), ev
 
     def _check_controls(self, ctrl: np.ndarray, n: int) -> None:
         """Every row of a control block inside CONTROL_RANGES, and (exact) no delay longer
-        than the lines hold."""
+        than the lines hold (one kernel pass, _kernels.controls_check)."""
         if n == 0:
             return
-        lo = np.empty(K.N_CTRL)
-        hi = np.empty(K.N_CTRL)
-        K.control_bounds(ctrl, n, lo, hi)
-        for name, row in CONTROL_ROWS.items():
-            if name in ("ratio", "vc") and self.law == K.LAW_COULOMB:
-                continue                           # unused by the Coulomb law
-            a, b, ao, bo = CONTROL_RANGES[name]
-            for v in (lo[row], hi[row]):
-                if not (math.isfinite(v) and (a < v if ao else a <= v) and (v < b if bo else v <= b)):
-                    raise ParameterError(f"control {name} reaches {v:.6g} in this block; valid: "
-                                         f"{interval(a, b, ao, bo)}")
-        if self.model == "exact":
-            need = 2.0 / (math.sqrt(1.0 - hi[K.C_BETA] ** 2) * lo[K.C_DT])
-            if need > self.longest * (1.0 + 1e-12):
-                raise ParameterError(
-                    f"control dt = {lo[K.C_DT]:.6g} (with beta up to {hi[K.C_BETA]:.6g}) needs delay "
-                    f"lines of {need:.6g} samples; this voice holds {self.longest:.6g} (sized for "
-                    f"dt = {self.dt:g}): build the Voice with max_delay >= {math.ceil(need)}")
+        lo = np.empty((1, K.N_CTRL))
+        hi = np.empty((1, K.N_CTRL))
+        bad = K.controls_check(ctrl[None], n, _ONE, np.array([self.law]), _RANGE_TABLE,
+                               np.array([getattr(self, "longest", math.inf)]), lo, hi)
+        if bad >= 0:
+            _control_error(bad % (K.N_CTRL + 1), lo[0], hi[0], getattr(self, "longest", math.inf), self.dt)
 
     def _raise(self, code: int, ctrl: np.ndarray):
         names = ", ".join(f"{k}={ctrl[row, 0]:.6g}" for k, row in CONTROL_ROWS.items())
@@ -355,6 +353,9 @@ class VoiceBank:
         self.bridge = np.array([v.bridge_output for v in voices])
         self.gamma = np.array([v.params.Gamma for v in voices])
         self.ne = np.zeros(nv, dtype=np.int64)
+        self.longest = np.array([v.longest for v in voices])
+        self._lo = np.empty((nv, K.N_CTRL))
+        self._hi = np.empty((nv, K.N_CTRL))
         self._n = 0
         self._alloc(256)
 
@@ -392,6 +393,13 @@ class VoiceBank:
         act = np.ones(nv, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
         if n != self._n:
             self._alloc(n)
+        bad = K.controls_check(controls, n, act, self.law, _RANGE_TABLE, self.longest, self._lo, self._hi)
+        if bad >= 0:
+            v, row = divmod(bad, K.N_CTRL + 1)
+            try:
+                _control_error(row, self._lo[v], self._hi[v], float(self.longest[v]), self.voices[v].dt)
+            except ParameterError as err:
+                raise ParameterError(f"voice {v}: {err}") from None
         out = self.out
         out[~act] = 0.0
         failed = K.exact_process_bank(controls, n, act, self.law, self.buf, self.taps, self.xf,
@@ -411,10 +419,30 @@ class VoiceBank:
         k = max(int(self.ne[v]), 0)
         ev = np.empty(k, dtype=EVENT_DTYPE)
         ev["time"] = self.ev_t[v, :k]
-        ev["kind"] = np.asarray(EVENT_KINDS)[self.ev_k[v, :k]]
+        ev["kind"] = _KINDS[self.ev_k[v, :k]]
         ev["lam_before"] = self.ev_lb[v, :k]
         ev["lam_after"] = self.ev_la[v, :k]
         return ev
+
+
+_ONE = np.ones(1, dtype=np.bool_)
+
+
+def _control_error(row: int, lo: np.ndarray, hi: np.ndarray, longest: float, dt: float):
+    """The ParameterError for a violation found by _kernels.controls_check."""
+    if row == K.N_CTRL:
+        need = 2.0 / (math.sqrt(1.0 - hi[K.C_BETA] ** 2) * lo[K.C_DT])
+        raise ParameterError(
+            f"control dt = {lo[K.C_DT]:.6g} (with beta up to {hi[K.C_BETA]:.6g}) needs delay "
+            f"lines of {need:.6g} samples; this voice holds {longest:.6g} (sized for "
+            f"dt = {dt:g}): build the Voice with max_delay >= {math.ceil(need)}")
+    name = next(k for k, r in CONTROL_ROWS.items() if r == row)
+    a, b, ao, bo = CONTROL_RANGES[name]
+    for v in (lo[row], hi[row]):
+        if not (math.isfinite(v) and (a < v if ao else a <= v) and (v < b if bo else v <= b)):
+            raise ParameterError(f"control {name} reaches {v:.6g} in this block; valid: "
+                                 f"{interval(a, b, ao, bo)}")
+    raise ParameterError(f"control {name} is out of its range {interval(a, b, ao, bo)}")
 
 
 def _control_block(voice: Voice, controls: Mapping[str, Any] | None, t: np.ndarray) -> np.ndarray:
