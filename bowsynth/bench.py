@@ -2,7 +2,7 @@
 
 Benchmarks are not tests: this module only measures.  Every figure is taken
 after a warm-up run (numba compilation and cache loading are excluded), as the
-best of several repeats, and reported together with a baseline measured in the
+median of several repeats (with the fastest and slowest), and reported together with a baseline measured in the
 same process: a plain STK-style bowed waveguide (two linear-interpolated delay
 lines, a one-pole loss, a bow table looked up once per sample, no sub-sample
 events), the algorithm of the anchors in DESIGN.md section 6.  The ratio to that
@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from ._jit import CACHE
-from .engine import Voice, VoiceBank
+from .engine import CONTROL_ROWS, Voice, VoiceBank
 from .errors import ParameterError
 from .validate import integer, number
 
@@ -58,13 +58,17 @@ def stk_like_bowed(n, delay_bridge, delay_nut, v_bow, slope, out):
     return w
 
 
-def _time_best(fn, repeats):
-    best = math.inf
+def _timed(fn, repeats: int, n: int) -> dict:
+    """ns per sample of ``fn`` (n samples a run) over ``repeats`` runs: the median, with
+    the fastest and the slowest run, and the real-time factor of the median at FS."""
+    ts = []
     for _ in range(repeats):
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        ts.append((time.perf_counter() - t) / n * 1e9)
+    ns = float(np.median(ts))
+    return {"ns_per_sample": ns, "ns_min": float(min(ts)), "ns_max": float(max(ts)),
+            "realtime_factor": 1e9 / (ns * FS), "repeats": repeats}
 
 
 def bench_voice(model: str, *, seconds: float = 2.0, repeats: int = 3, params=None,
@@ -81,9 +85,36 @@ def bench_voice(model: str, *, seconds: float = 2.0, repeats: int = 3, params=No
         voice.set_state(state)
         voice.process(n, ctrl)
 
-    el = _time_best(run, repeats)
-    ns = el / n * 1e9
-    return {"ns_per_sample": ns, "realtime_factor": 1e9 / (ns * FS)}
+    return _timed(run, repeats, n)
+
+
+def bench_release_tail(*, seconds: float = 2.0, repeats: int = 3, decay_s: float = 60.0) -> dict:
+    """ns per sample of a string ringing freely ``decay_s`` after the bow lifted (its
+    waves far below any audible level, where subnormal numbers would slow a careless
+    kernel), with the bowed note's figure beside it (``ratio_to_bowed``)."""
+    dt = 2.0 * F0 / FS
+    n = int(seconds * FS)
+    voice = Voice("exact", DEFAULT, dt=dt)
+    voice.process(int(0.5 * FS))
+    bowed_state = voice.get_state()
+    ctrl = voice.constant_controls(n)
+    free = ctrl.copy()
+    free[CONTROL_ROWS["mu"]] = 0.0
+    for _ in range(int(decay_s / seconds)):
+        voice.process(n, free)
+    tail_state = voice.get_state()
+
+    def run_tail():
+        voice.set_state(tail_state)
+        voice.process(n, free)
+
+    def run_bowed():
+        voice.set_state(bowed_state)
+        voice.process(n, ctrl)
+    r = _timed(run_tail, repeats, n)
+    r["ratio_to_bowed"] = r["ns_per_sample"] / _timed(run_bowed, repeats, n)["ns_per_sample"]
+    r["decayed_s"] = decay_s
+    return r
 
 
 def bench_baseline(*, seconds: float = 2.0, repeats: int = 3) -> dict:
@@ -95,9 +126,7 @@ def bench_baseline(*, seconds: float = 2.0, repeats: int = 3) -> dict:
     def run():
         stk_like_bowed(n, 0.2 * period / 2, 0.8 * period / 2, 0.1, 3.0, out)
 
-    el = _time_best(run, repeats)
-    ns = el / n * 1e9
-    return {"ns_per_sample": ns, "realtime_factor": 1e9 / (ns * FS)}
+    return _timed(run, repeats, n)
 
 
 #: valid --seconds (48 samples .. 10 minutes) and --repeats
@@ -115,7 +144,7 @@ BLOCK = 256
 
 
 def bench_voices(nvoices: int, *, scenario: str = "steady", seconds: float = 1.0, bank: bool = True,
-                 params=None) -> dict:
+                 params=None, repeats: int = 1) -> dict:
     """Many voices of the default model at 48 kHz in 256-sample blocks, timed per block.
 
     ``scenario``: ``"steady"`` (notes already sounding: each voice is warmed up
@@ -126,7 +155,8 @@ def bench_voices(nvoices: int, *, scenario: str = "steady", seconds: float = 1.0
     ``bank``: one kernel call per block (:class:`VoiceBank`) or one
     :class:`Voice` call per voice per block.  Returns ns per voice-sample, the
     real-time factor of the whole set and the median and worst block time as a
-    fraction of the block's duration.
+    fraction of the block's duration.  ``repeats``: the run is repeated from the same
+    state and the median of each figure kept, with the worst block's range.
     """
     p = dict(params or DEFAULT)
     f0s = 110.0 * 2.0 ** (np.arange(nvoices) % 24 / 12.0)
@@ -151,21 +181,29 @@ def bench_voices(nvoices: int, *, scenario: str = "steady", seconds: float = 1.0
     warm = 0 if scenario == "onset" else int(0.2 * FS / BLOCK)
     for _ in range(warm):
         run_block(base)
-    times = np.empty(n_blocks)
-    ctrl = base.copy()
-    for b in range(n_blocks):
-        if scenario == "vibrato":
-            ph = 2.0 * math.pi * 5.5 * (b * BLOCK + tb) / FS
-            ctrl[:, 3, :] = dts[:, None] * 2.0 ** (20.0 * np.sin(ph)[None, :] / 1200.0)
-        t0 = time.perf_counter()
-        run_block(ctrl)
-        times[b] = time.perf_counter() - t0
+    voices = vb.voices if bank else vs
+    start = [v.get_state() for v in voices]
     dur = BLOCK / FS
-    ns = times.sum() / (n_blocks * BLOCK * nvoices) * 1e9
-    return {"voices": nvoices, "scenario": scenario, "one_kernel_call": bank,
-            "ns_per_sample": ns, "realtime_factor": n_blocks * dur / times.sum(),
-            "median_block_fraction": float(np.median(times) / dur),
-            "worst_block_fraction": float(times.max() / dur)}
+    runs = []
+    for _ in range(max(1, int(repeats))):
+        for v, st in zip(voices, start):
+            v.set_state(st)
+        times = np.empty(n_blocks)
+        ctrl = base.copy()
+        for b in range(n_blocks):
+            if scenario == "vibrato":
+                ph = 2.0 * math.pi * 5.5 * (b * BLOCK + tb) / FS
+                ctrl[:, 3, :] = dts[:, None] * 2.0 ** (20.0 * np.sin(ph)[None, :] / 1200.0)
+            t0 = time.perf_counter()
+            run_block(ctrl)
+            times[b] = time.perf_counter() - t0
+        runs.append((times.sum() / (n_blocks * BLOCK * nvoices) * 1e9, n_blocks * dur / times.sum(),
+                     float(np.median(times) / dur), float(times.max() / dur)))
+    ns, rt, med, worst = (float(np.median([r[k] for r in runs])) for k in range(4))
+    return {"voices": nvoices, "scenario": scenario, "one_kernel_call": bank, "repeats": len(runs),
+            "ns_per_sample": ns, "realtime_factor": rt, "median_block_fraction": med,
+            "worst_block_fraction": worst, "worst_block_fraction_min": min(r[3] for r in runs),
+            "worst_block_fraction_max": max(r[3] for r in runs)}
 
 
 def run_all(seconds: float = 2.0, repeats: int = 3) -> dict:
@@ -188,9 +226,12 @@ def run_all(seconds: float = 2.0, repeats: int = 3) -> dict:
         res[name] = r
     for nv in (16, 64):
         for scenario in ("steady", "vibrato", "onset"):
-            r = bench_voices(nv, scenario=scenario, seconds=min(seconds, 1.0))
+            r = bench_voices(nv, scenario=scenario, seconds=min(seconds, 1.0), repeats=repeats)
             r["ratio_to_baseline"] = r["ns_per_sample"] / base
             res[f"exact_{nv}_voices" + ("" if scenario == "steady" else "_" + scenario)] = r
+    r = bench_release_tail(seconds=seconds, repeats=repeats)
+    r["ratio_to_baseline"] = r["ns_per_sample"] / base
+    res["exact_release_tail"] = r
     return res
 
 
@@ -198,7 +239,7 @@ def main(argv=None) -> int:
     import argparse
     ap = argparse.ArgumentParser(prog="python -m bowsynth.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="audio seconds per run (default %(default)s)")
-    ap.add_argument("--repeats", type=int, default=3, help="best of N runs (default %(default)s)")
+    ap.add_argument("--repeats", type=int, default=3, help="median of N runs (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     a = ap.parse_args(argv)
     try:
@@ -209,13 +250,19 @@ def main(argv=None) -> int:
     if a.json:
         print(json.dumps(res))
         return 0
-    print(f"one voice, {FS/1000:g} kHz, {F0:g} Hz note (best of {a.repeats} x {a.seconds:g} s)")
+    print(f"{FS/1000:g} kHz, {F0:g} Hz note, median of {a.repeats} runs of {a.seconds:g} s "
+          f"[fastest, slowest]; many voices: 256-sample blocks")
     for k, v in res.items():
         if isinstance(v, dict):
             extra = f"  x{v['ratio_to_baseline']:.1f} baseline" if "ratio_to_baseline" in v else ""
+            if "ns_min" in v:
+                extra = f" [{v['ns_min']:.0f}, {v['ns_max']:.0f}]" + extra
+            if "ratio_to_bowed" in v:
+                extra += f"  {v['ratio_to_bowed']:.2f} x the bowed note"
             if "worst_block_fraction" in v:
                 extra += (f"  block median {100 * v['median_block_fraction']:.0f} %"
-                          f" worst {100 * v['worst_block_fraction']:.0f} %")
+                          f" worst {100 * v['worst_block_fraction']:.0f} %"
+                          f" [{100 * v['worst_block_fraction_min']:.0f}, {100 * v['worst_block_fraction_max']:.0f}]")
             print(f"  {k:30s} {v['ns_per_sample']:8.1f} ns/sample  {v['realtime_factor']:8.1f}x real time{extra}")
     return 0
 

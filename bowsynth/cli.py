@@ -125,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "process as the baseline.")
     b.add_argument("--seconds", type=float, default=2.0,
                    help="audio seconds per measured run (default: %(default)s)")
-    b.add_argument("--repeats", type=int, default=3, help="best of N runs (default: %(default)s)")
+    b.add_argument("--repeats", type=int, default=3, help="median of N runs (default: %(default)s)")
     b.add_argument("--json", action="store_true", help="one JSON object on stdout")
     b.set_defaults(func=cmd_bench)
 
