@@ -100,8 +100,10 @@ def bench_release_tail(*, seconds: float = 2.0, repeats: int = 3, decay_s: float
     ctrl = voice.constant_controls(n)
     free = ctrl.copy()
     free[CONTROL_ROWS["mu"]] = 0.0
-    for _ in range(int(decay_s / seconds)):
-        voice.process(n, free)
+    second = voice.constant_controls(int(FS))
+    second[CONTROL_ROWS["mu"]] = 0.0
+    for _ in range(int(decay_s)):                 # the decay, one second a block
+        voice.process(int(FS), second)
     tail_state = voice.get_state()
 
     def run_tail():
