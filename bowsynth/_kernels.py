@@ -497,6 +497,17 @@ PASSIVE_RESEED = 128    # grid points between exact re-seeds of the rotations
 
 
 @njit(cache=CACHE, _nrt=False)
+def box_phases(taps, rrow, nbox, x, s_half, c_half, s_one, c_one):
+    """sin and cos of (r + 1/2) x and of (r + 1) x for the boxes of radius r = int(taps[rrow, b])."""
+    for b in range(nbox):
+        r = int(taps[rrow, b])
+        s_half[b] = math.sin((r + 0.5) * x)
+        c_half[b] = math.cos((r + 0.5) * x)
+        s_one[b] = math.sin((r + 1) * x)
+        c_one[b] = math.cos((r + 1) * x)
+
+
+@njit(cache=CACHE, _nrt=False)
 def passive_on_grid(taps, q, m, nbox, th0, h, npts, work):
     """|line_gain| <= 1 + 1e-9 at theta = th0 + i h, i = 1 .. npts.
 
@@ -516,21 +527,11 @@ def passive_on_grid(taps, q, m, nbox, th0, h, npts, work):
     rb = work[W_PASS + 5]
     rc = work[W_PASS + 6]      # rotation by (r + 1) h: cos, sin
     rd = work[W_PASS + 7]
-    for b in range(nbox):
-        r = int(taps[rrow, b])
-        ra[b] = math.cos((r + 0.5) * h)
-        rb[b] = math.sin((r + 0.5) * h)
-        rc[b] = math.cos((r + 1) * h)
-        rd[b] = math.sin((r + 1) * h)
+    box_phases(taps, rrow, nbox, h, rb, ra, rd, rc)
     for i in range(1, npts + 1):
         th = th0 + i * h
         if (i - 1) % PASSIVE_RESEED == 0:
-            for b in range(nbox):
-                r = int(taps[rrow, b])
-                ss[b] = math.sin((r + 0.5) * th)
-                sc[b] = math.cos((r + 0.5) * th)
-                cc[b] = math.cos((r + 1) * th)
-                cs[b] = math.sin((r + 1) * th)
+            box_phases(taps, rrow, nbox, th, ss, sc, cs, cc)
         else:
             for b in range(nbox):
                 t1 = ss[b] * ra[b] + sc[b] * rb[b]
