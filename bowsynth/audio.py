@@ -9,13 +9,14 @@ The chain::
     controls (seconds, preset units) --ControlSet--> engine rows at fs*os   } block by
     Voice.process (exact or rom) at fs*os --> one signal in physical units  } block
     anti-aliasing FIR + decimation by os --> fs                            } (streamed)
-    DC-blocking high-pass (10 Hz) --> optional body filter (modal bank)
+    DC-blocking high-pass (10 Hz) --> optional body filter (modal bank)   } (state carried)
+    kept in memory, or spooled to disk (``spool``: constant memory)
     then gain (fixed, or normalised to a stated sample peak), and for a WAV:
     clip-and-count (PCM), TPDF dither (16 bit only), soundfile with an
     explicit subtype, written to a temporary file in the target folder and
-    renamed at the end, plus a sidecar JSON ``<out>.wav.json`` (``note.wav`` ->
-    ``note.wav.json``, so it can never be a user's ``note.json`` control
-    file) with the parameters and the gain.
+    renamed at the end together with a sidecar JSON ``<out>.wav.json``
+    (``note.wav`` -> ``note.wav.json``, so it can never be a user's
+    ``note.json`` control file) holding the parameters and the gain.
 
 Signals (``output``): ``bridge_force`` T0 u_x(0) in N (the natural audio
 output), ``contact_velocity`` the string velocity at the bow in m/s,
@@ -51,7 +52,7 @@ from .dsp import (BODY_MODES, BodyFilter, BodyFilterStream, Decimator, SosChain,
 from .errors import ParameterError
 from .validate import choice, integer, number
 from .presets import Preset, load_preset
-from .wavio import (DEFAULT_SUBTYPE, MAX_SEED, SUBTYPES, Spool, _atomic_write, _jsonable,  # noqa: F401
+from .wavio import (DEFAULT_SUBTYPE, MAX_SEED, SUBTYPES, Spool, _jsonable,  # noqa: F401
                     apply_gain, check_target, output_gain, quantize, sidecar_path, write_wav)
 
 OUTPUTS = ("bridge_force", "contact_velocity", "friction")

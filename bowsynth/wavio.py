@@ -1,8 +1,15 @@
 """WAV output: explicit subtype, clipping counted, seeded dither, atomic writes, sidecar JSON.
 
-Every file goes through a temporary file in the target folder that is renamed
-at the end (no partial files); nothing is overwritten unless asked; the
-sidecar ``<out>.wav.json`` records the parameters and the gain.
+Every file goes through a temporary file in the target folder; the WAV, its
+sidecar ``<out>.wav.json`` (the parameters and the gain) and any report are
+renamed together with SIGINT and SIGTERM held off (:func:`atomic_outputs`), so
+they appear together or not at all; nothing is overwritten unless asked (a
+symlink or a name that appeared meanwhile included); temporary files that a
+killed process left are removed by the next write to the same name.  Long
+signals are kept on disk (:class:`Spool`) and quantised block by block
+(:class:`Quantizer`, bit-identical to the whole-signal :func:`quantize`), so a
+render of any length needs constant memory.  :func:`output_gain` is the level
+policy (a fixed gain, or normalisation to a stated peak; silence reported).
 """
 from __future__ import annotations
 
@@ -304,11 +311,6 @@ def atomic_outputs(targets, writers, *, overwrite: bool) -> None:
             except OSError:
                 pass
         raise
-
-
-def _atomic_write(path: Path, writer: Callable[[str], None], *, overwrite: bool = True):
-    """Write one file through a temporary file in the target folder, renamed at the end."""
-    atomic_outputs([path], [writer], overwrite=overwrite)
 
 
 def write_wav(out, samples, fs: int, *, subtype: str = DEFAULT_SUBTYPE,
