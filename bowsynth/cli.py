@@ -5,13 +5,16 @@
 ``bowsynth presets``  list the presets (name, description, key parameters)
 ``bowsynth sweep``    parameter sweeps and regime maps (bowsynth.experiments)
 ``bowsynth analyze``  pitch of a WAV file (bowsynth.analysis)
+``bowsynth bench``    engine speed against an in-process baseline (bowsynth.bench)
+``bowsynth warmup``   compile and cache every kernel (bowsynth.warmup)
 
 Exit status: 0 success; 2 every failure the user can cause (a
 :class:`~bowsynth.errors.BowsynthError`: bad parameters, input or output
 files, a run that went unstable or would need unbounded work), one line on
 stderr; 1 a failure that is not the input's fault (the disk is full, an
 internal error: one line, ``--debug`` shows the traceback); 130 interrupted
-(Ctrl-C at any moment, start-up included).  Warnings (a huge normalisation
+(Ctrl-C at any moment, start-up included); 143 terminated (SIGTERM; temporary
+files removed).  Warnings (a huge normalisation
 gain, an all-zero output, no writable numba cache) are ``bowsynth: warning:``
 lines.
 

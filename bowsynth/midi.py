@@ -539,20 +539,16 @@ def add_subparser(sub):
 
 
 def cmd_midi(args) -> int:
-    from .cli import _Progress, check_interrupt
+    from .cli import _Progress
     out = args.out if args.out is not None else str(default_output(args.file))
     if not Path(args.file).is_file():
         raise InputFileError(f"{args.file}: MIDI file not found")
     check_target(out, args.overwrite)
-    bar = _Progress()
-
-    def progress(frac):
-        check_interrupt()                # a Ctrl-C swallowed while a kernel compiled
-        bar(frac)
+    bar = _Progress()                    # (it also acts on a Ctrl-C swallowed while a kernel compiled)
     try:
         r = render_midi(args.file, out=out, preset=args.preset, cmap=args.cmap, fs=args.fs,
                         tail=args.tail, mono=args.mono, report=args.report, subtype=args.subtype,
-                        overwrite=args.overwrite, progress=progress, keep_samples=False)
+                        overwrite=args.overwrite, progress=bar, keep_samples=False)
     finally:
         bar.done()
     i = r.info
