@@ -38,15 +38,15 @@ CONTROL_RANGES = {"v0": RANGES["v0"], "mu": (0.0, RANGES["mu"][1], False, False)
                   "ratio": (0.0, 1.0, False, False), "vc": (0.0, math.inf, True, True)}
 #: longest delay line of the exact model (samples; 8 rows of float64: 256 MB)
 MAX_LINE = 1 << 22
+#: longest block of Voice.process and longest simulate run (samples)
+MAX_BLOCK = 1 << 24
+MAX_SAMPLES = 1 << 25
 #: CONTROL_RANGES as the kernels' table (row: a, b, a_open, b_open)
 _RANGE_TABLE = np.zeros((K.N_CTRL, 4))
 for _name, _row in CONTROL_ROWS.items():
     _a, _b, _ao, _bo = CONTROL_RANGES[_name]
     _RANGE_TABLE[_row] = (_a, _b, float(_ao), float(_bo))
 _KINDS = np.asarray(EVENT_KINDS)
-#: longest block of Voice.process and longest simulate run (samples)
-MAX_BLOCK = 1 << 24
-MAX_SAMPLES = 1 << 25
 
 
 def friction_spec(spec: Any) -> tuple[int, float, float]:
