@@ -169,16 +169,8 @@ def schelleng_map(summary):
     run(f"bowsynth sweep map --x xi:0.04:0.32:7:log --y mu:0.005:10:24:log --fixed v0=0.1,beta=0.01 "
         f"--out {rel(p)} --plot {rel(FIG / 'schelleng_map.png')} -q")
     lim = meta(p)["summary"]["exact"]["limits"]
-    b = _boundaries(p, "mu", "xi")
-    for e, bb in zip(lim, b):
-        e["lo_edge"], e["hi_edge"] = bb["lo"], bb["hi"]
-        e["ratio_min_edge"] = bb["lo"] / e["schelleng_mu_min"]
-        e["ratio_max_edge"] = bb["hi"] / e["schelleng_mu_max"]
-    xi = [e["xi"] for e in lim]
-    summary["map"] = {"limits": lim, "fit_hi": _fit(xi, [e["hi_edge"] for e in lim]),
-                      "fit_lo": _fit(xi, [e["lo_edge"] for e in lim]),
-                      "fit_schelleng_hi": _fit(xi, [e["schelleng_mu_max"] for e in lim]),
-                      "fit_schelleng_lo": _fit(xi, [e["schelleng_mu_min"] for e in lim])}
+    summary["map"] = {"limits": lim, **_edges_against_schelleng(
+        p, lim, "mu", "xi", "schelleng_mu_min", "schelleng_mu_max", "")}
 
 
 def map_newton(summary):
@@ -187,19 +179,27 @@ def map_newton(summary):
         f"--fixed speed=0.05 --out {rel(p)} --plot {rel(FIG / 'schelleng_map_cello.png')} -q")
     m = meta(p)
     lim = m["summary"]["exact"]["limits"]
-    b = _boundaries(p, "force_N", "position")
-    for e, bb in zip(lim, b):
-        e["lo_edge_N"], e["hi_edge_N"] = bb["lo"], bb["hi"]
-        e["ratio_min_edge"] = bb["lo"] / e["schelleng_F_min_N"]
-        e["ratio_max_edge"] = bb["hi"] / e["schelleng_F_max_N"]
+    fits = _edges_against_schelleng(p, lim, "force_N", "position", "schelleng_F_min_N",
+                                    "schelleng_F_max_N", "_N")
+    for e in lim:
         e["measured_cello_D_F_max_N"] = 0.13 / e["position"]
         e["measured_cello_D_F_min_N"] = 0.00086 / e["position"] ** 2
-    pos = [e["position"] for e in lim]
     summary["map_newton"] = {"scales": m["scales"], "beta": m["base_params"]["beta"], "limits": lim,
-                             "fit_hi_N": _fit(pos, [e["hi_edge_N"] for e in lim]),
-                             "fit_lo_N": _fit(pos, [e["lo_edge_N"] for e in lim]),
-                             "fit_schelleng_hi_N": _fit(pos, [e["schelleng_F_max_N"] for e in lim]),
-                             "fit_schelleng_lo_N": _fit(pos, [e["schelleng_F_min_N"] for e in lim])}
+                             **fits}
+
+
+def _edges_against_schelleng(p, lim, y, x, min_key, max_key, unit):
+    """Add the map's measured edges (``lo_edge<unit>``, ``hi_edge<unit>``) and their ratios to
+    Schelleng's limits to each row of ``lim``; return the power-law fits of all four."""
+    for e, bb in zip(lim, _boundaries(p, y, x)):
+        e["lo_edge" + unit], e["hi_edge" + unit] = bb["lo"], bb["hi"]
+        e["ratio_min_edge"] = bb["lo"] / e[min_key]
+        e["ratio_max_edge"] = bb["hi"] / e[max_key]
+    xs = [e[x] for e in lim]
+    return {f"fit_hi{unit}": _fit(xs, [e["hi_edge" + unit] for e in lim]),
+            f"fit_lo{unit}": _fit(xs, [e["lo_edge" + unit] for e in lim]),
+            f"fit_schelleng_hi{unit}": _fit(xs, [e[max_key] for e in lim]),
+            f"fit_schelleng_lo{unit}": _fit(xs, [e[min_key] for e in lim])}
 
 
 def attack(summary):

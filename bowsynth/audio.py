@@ -49,11 +49,11 @@ from .controls import CONTROL_NAMES, ControlSet, as_curve, default_curves, load_
 from .driver import Driver, NoteSource
 from .dsp import (BODY_MODES, BodyFilter, BodyFilterStream, Decimator, SosChain,  # noqa: F401 (re-exported)
                   butter2_highpass, decimation_filter)
-from .errors import ParameterError
+from .errors import InstabilityError, ParameterError
 from .validate import choice, integer, number
 from .presets import Preset, load_preset
 from .wavio import (DEFAULT_SUBTYPE, MAX_SEED, SUBTYPES, Spool, _jsonable,  # noqa: F401
-                    apply_gain, check_target, output_gain, quantize, sidecar_path, write_wav)
+                    apply_gain, check_target, db, output_gain, quantize, sidecar_path, write_wav)
 
 OUTPUTS = ("bridge_force", "contact_velocity", "friction")
 DEFAULT_FS = 48000
@@ -90,17 +90,12 @@ def _post_block(post, x: np.ndarray, pieces: list, spool) -> float:
     for f in post:
         x = f.process(x[None, :])[0] if isinstance(f, BodyFilterStream) else f.process(x)
     if not np.all(np.isfinite(x)):
-        from .errors import InstabilityError
         raise InstabilityError("the rendered signal is not finite")
     if spool is None:
         pieces.append(x)
     else:
         spool.write(x)
     return float(np.max(np.abs(x)))
-
-
-def _db(x: float) -> float:
-    return 20.0 * math.log10(x) if x > 0 else -math.inf
 
 
 def needed_oversampling(preset: Preset, bounds: Mapping, fs: float, model: str) -> int:
@@ -214,9 +209,7 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         # slow: ~15-50 us/sample today); exact: at least DEFAULT_OVERSAMPLE
         os_f = max(antialias_oversampling(pre, bounds, fs) if model == "exact" else 1, need)
     else:
-        if isinstance(oversample, bool) or not isinstance(oversample, (int, np.integer)) \
-                or not 1 <= oversample <= MAX_OVERSAMPLE:
-            raise ParameterError(f"oversample = {oversample!r} must be an integer in [1, {MAX_OVERSAMPLE}]")
+        oversample = integer(oversample, "oversample", 1, MAX_OVERSAMPLE)
         if oversample < need:
             raise ParameterError(f"oversample = {oversample} is too small: the delay lines need "
                                  f"at least {need} here (high note or bow close to the bridge)")
@@ -255,11 +248,10 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     g_db = output_gain(peak_raw, normalize, gain)
     if spool is None:
         y = apply_gain(np.concatenate(pieces) if pieces else np.zeros(0), g_db)
-        peak_out = float(np.max(np.abs(y))) if y.size else 0.0
     else:
         y = None
         spool.gain_db = g_db
-        peak_out = float(np.max(np.abs(apply_gain(np.array([peak_raw]), g_db))))
+    peak_out = float(apply_gain(np.array([peak_raw]), g_db)[0])   # = max |y| (scaling is monotone)
     elapsed = time.perf_counter() - t_start
     info = {
         "bowsynth_version": __version__,
@@ -271,7 +263,7 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         if pre.kind == "instrument" else "dimensionless",
         "f0_hz": pre.f0_hz, "body": body, "highpass_hz": highpass, "smooth_s": smooth,
         "gain_db": g_db, "normalize_dbfs": normalize if gain is None else None,
-        "peak_raw": peak_raw, "peak_dbfs": _db(peak_out) if n_out else -math.inf,
+        "peak_raw": peak_raw, "peak_dbfs": db(peak_out) if n_out else -math.inf,
         "params_dimensionless": params, "scales": {"T0_N": pre.T0, "c_m_s": pre.c, "L_m": pre.L},
         "physical": pre.physical if pre.kind == "instrument" else None,
         "controls": {k: curves[k].describe() for k in CONTROL_NAMES},

@@ -7,7 +7,7 @@ every row through its decimator and the optional streaming post-filter
 (``post(y) -> y`` at ``fs``).  ``bowsynth render`` runs one
 :class:`NoteSource` (one voice, one :class:`~bowsynth.controls.ControlSet`)
 through the aligned :class:`~bowsynth.dsp.Decimator`;
-``bowsynth midi`` runs the :class:`~bowsynth.performer.Performer` (a voice per
+``bowsynth midi`` runs the :class:`~bowsynth.stream.Performer` (a voice per
 string) through the causal :class:`~bowsynth.dsp.FirDecimator` inside
 :class:`~bowsynth.stream.MidiStream`.
 """

@@ -161,6 +161,7 @@ class Voice:
             self.lin = np.zeros((3, 5, 5))            # cached propagators of the linear phases
             self.lin_h = np.full(3, -1.0)
             self.work = np.zeros(K.rom_work_shape(harmonics))   # scratch
+        self._nbuf = -1               # length of the reused output and event buffers (_advance)
         self._state_names = [k for k in ("buf", "taps", "cells", "cidx", "y", "cf", "zm", "phi", "lin", "lin_h",
                                            "xf", "xi")
                              if hasattr(self, k)]
@@ -231,7 +232,7 @@ class Voice:
 
         The kernel writes into buffers kept between calls (no allocation per block but
         the returned copies)."""
-        if getattr(self, "_nbuf", -1) != n:
+        if self._nbuf != n:
             cap = 8 * n + 16
             self._nbuf = n
             self._out = np.zeros((3, n))

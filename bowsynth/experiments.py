@@ -48,6 +48,7 @@ import numpy as np
 
 from .analysis import Analysis, analyze, analyze_arrays, debounce, period0
 from .errors import InputFileError, ParameterError
+from .validate import integer
 from .wavio import _jsonable
 
 SWEEPS = ("flattening", "hysteresis", "map", "attack")
@@ -525,8 +526,7 @@ def _attack_point(cfg: Config, p: dict) -> dict:
 
 def grid(lo, hi, steps, log=False):
     """``steps`` values from lo to hi (geometric with ``log``)."""
-    if not (isinstance(steps, int) and steps >= 1):
-        raise ParameterError(f"--steps = {steps!r} must be an integer >= 1")
+    steps = integer(steps, "--steps", 1, 1 << 20)
     if log and not (lo > 0 and hi > 0):
         raise ParameterError(f"--log needs positive bounds, got {lo:g}..{hi:g}")
     if steps == 1:
@@ -673,8 +673,7 @@ def run_sweep(sweep: Sweep, out=None, *, jobs=None, scheduler=None, resume=False
     ``progress``: a stream for one line per finished point (e.g. sys.stderr); ``command``: the
     command line recorded in the metadata."""
     jobs = jobs or os.cpu_count() or 1
-    if not (isinstance(jobs, int) and jobs >= 1):
-        raise ParameterError(f"--jobs = {jobs!r} must be an integer >= 1")
+    jobs = integer(jobs, "--jobs", 1, 4096)
     names = [a[0] for a in sweep.axes]
     for n in names:                                  # fail before any work on a bad name
         resolve(sweep.cfg, {**sweep.fixed, n: sweep.axes[names.index(n)][1][0]})

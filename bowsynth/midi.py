@@ -41,6 +41,7 @@ and last release of Helmholtz motion (a force ramp shows the hysteresis).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -51,11 +52,11 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import InputFileError, ParameterError
+from .errors import InputFileError, InstabilityError, ParameterError
 from .presets import load_preset
 from .voicepool import INSTRUMENTS, REACH, TOP_REACH, key_of
 from .validate import integer, number
-from .wavio import (MAX_SEED, Spool, apply_gain, atomic_outputs, check_json_target, check_target,
+from .wavio import (MAX_SEED, Spool, apply_gain, atomic_outputs, check_json_target, check_target, db,
                     json_writer, output_gain, write_wav)
 
 DEFAULT_FS = 48000
@@ -363,10 +364,6 @@ class MidiRendered:
     notices: list
 
 
-def _db(x: float) -> float:
-    return 20.0 * math.log10(x) if x > 0 else -math.inf
-
-
 def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int = DEFAULT_FS,
                 tail: float = DEFAULT_TAIL_S, mono: bool = False, report=None,
                 normalize: float = -1.0, subtype: str = "PCM_24", overwrite: bool = False,
@@ -396,6 +393,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     -------
     MidiRendered
     """
+    from . import __version__
     from .stream import MidiStream, load_map
     t_start = time.perf_counter()
     fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
@@ -424,79 +422,66 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     last = score.end_sample
     cap = last + int(round(tail * fs))
     spool = Spool(out, 1 if mono else 2) if (out is not None and not keep_samples) else None
-    try:
-        return _perform(stream, score, ev, last, cap, lat, block, mono, progress, spool, fs, os_f,
-                        plan, cm, notices, info, tail, normalize, out, report, subtype, overwrite,
-                        seed, t_start)
-    finally:
-        if spool is not None:
-            spool.close()
-
-
-def _perform(stream, score, ev, last, cap, lat, block, mono, progress, spool, fs, os_f, plan, cm,
-             notices, info, tail, normalize, out, report, subtype, overwrite, seed, t_start):
-    """The block loop of :func:`render_midi`, its report and its outputs."""
-    from . import __version__
-    perf = stream.performer
-    pieces, i, pos = [], 0, 0
-    while True:
-        n = block
-        msgs = []
-        while i < len(ev) and ev[i][0] < pos + n:
-            msgs.append((ev[i][0] - pos, ev[i][3]))
-            i += 1
-        y = stream.process(n, msgs)
-        if not np.all(np.isfinite(y)):
-            from .errors import InstabilityError
-            raise InstabilityError(f"{score.path}: the rendered signal is not finite")
-        if mono:
-            y = 0.5 * (y[:, 0] + y[:, 1])
+    with spool if spool is not None else contextlib.nullcontext():
+        perf = stream.performer
+        pieces, i, pos = [], 0, 0
+        while True:
+            n = block
+            msgs = []
+            while i < len(ev) and ev[i][0] < pos + n:
+                msgs.append((ev[i][0] - pos, ev[i][3]))
+                i += 1
+            y = stream.process(n, msgs)
+            if not np.all(np.isfinite(y)):
+                raise InstabilityError(f"{score.path}: the rendered signal is not finite")
+            if mono:
+                y = 0.5 * (y[:, 0] + y[:, 1])
+            if spool is None:
+                pieces.append(y)
+            else:
+                spool.write(y.T if y.ndim == 2 else y)
+            pos += n
+            if progress is not None:
+                progress(min(1.0, pos / max(1, last + lat)))
+            if i >= len(ev) and pos >= last + 1:
+                q = perf.quiet_since()
+                end = cap if q is None else min(cap, max(last + 1, -(-q // os_f)))
+                if pos >= end + lat:
+                    break
         if spool is None:
-            pieces.append(y)
+            y = np.concatenate(pieces)[lat:lat + end]
+            peak_raw = float(np.max(np.abs(y))) if y.size else 0.0
         else:
-            spool.write(y.T if y.ndim == 2 else y)
-        pos += n
-        if progress is not None:
-            progress(min(1.0, pos / max(1, last + lat)))
-        if i >= len(ev) and pos >= last + 1:
-            q = perf.quiet_since()
-            end = cap if q is None else min(cap, max(last + 1, -(-q // os_f)))
-            if pos >= end + lat:
-                break
-    if spool is None:
-        y = np.concatenate(pieces)[lat:lat + end]
-        peak_raw = float(np.max(np.abs(y))) if y.size else 0.0
-    else:
-        y = None
-        peak_raw = spool.peak_of(end, lat)
-    g_db = output_gain(peak_raw, normalize)
-    if spool is None:
-        y = apply_gain(y, g_db)
-    else:
-        spool.gain_db = g_db
-    peak_out = float(apply_gain(np.array([peak_raw]), g_db)[0])
-    fs_int = fs * os_f
-    notes = [note_report(r, fs_int, end * os_f) for r in perf.notes]
-    elapsed = time.perf_counter() - t_start
-    meta = {
-        "bowsynth_version": __version__, "midi_file": score.path, "midi_type": score.type,
-        "ticks_per_beat": score.ticks_per_beat,
-        "tempo_map": [[t, float(us) / 1e6, tp] for t, us, tp in score.tempo_map],
-        "instruments": {str(ch + 1): ins for ch, ins in plan.items()},
-        "controller_map": cm, "fs": fs, "oversample": os_f, "fs_internal": fs_int,
-        "duration_s": end / fs, "samples": int(end), "channels": 1 if mono else 2,
-        "last_event_s": last / fs, "tail_cap_s": tail, "latency_removed_samples": lat,
-        "gain_db": g_db, "normalize_dbfs": normalize, "peak_raw_N": peak_raw,
-        "peak_dbfs": _db(peak_out) if end else -math.inf,
-        "render_seconds": elapsed, "notices": list(notices), "notes": notes,
-    }
-    extra = () if report is None else ((report, {"midi_file": score.path, "fs": fs, "notes": notes}),)
-    if out is not None:                  # the WAV, its sidecar and the report appear together
-        meta = write_wav(out, y if spool is None else spool, fs, subtype=subtype, overwrite=overwrite,
-                         seed=seed, info=meta, extra=extra, frames=end, start=0 if spool is None else lat)
-    elif extra:
-        atomic_outputs([report], [json_writer(extra[0][1])], overwrite=overwrite)
-    return MidiRendered(samples=y, fs=fs, info=meta, notes=notes, notices=list(notices))
+            y = None
+            peak_raw = spool.peak_of(end, lat)
+        g_db = output_gain(peak_raw, normalize)
+        if spool is None:
+            y = apply_gain(y, g_db)
+        else:
+            spool.gain_db = g_db
+        peak_out = float(apply_gain(np.array([peak_raw]), g_db)[0])
+        fs_int = fs * os_f
+        notes = [note_report(r, fs_int, end * os_f) for r in perf.notes]
+        elapsed = time.perf_counter() - t_start
+        meta = {
+            "bowsynth_version": __version__, "midi_file": score.path, "midi_type": score.type,
+            "ticks_per_beat": score.ticks_per_beat,
+            "tempo_map": [[t, float(us) / 1e6, tp] for t, us, tp in score.tempo_map],
+            "instruments": {str(ch + 1): ins for ch, ins in plan.items()},
+            "controller_map": cm, "fs": fs, "oversample": os_f, "fs_internal": fs_int,
+            "duration_s": end / fs, "samples": int(end), "channels": 1 if mono else 2,
+            "last_event_s": last / fs, "tail_cap_s": tail, "latency_removed_samples": lat,
+            "gain_db": g_db, "normalize_dbfs": normalize, "peak_raw_N": peak_raw,
+            "peak_dbfs": db(peak_out) if end else -math.inf,
+            "render_seconds": elapsed, "notices": list(notices), "notes": notes,
+        }
+        extra = () if report is None else ((report, {"midi_file": score.path, "fs": fs, "notes": notes}),)
+        if out is not None:                  # the WAV, its sidecar and the report appear together
+            meta = write_wav(out, y if spool is None else spool, fs, subtype=subtype, overwrite=overwrite,
+                             seed=seed, info=meta, extra=extra, frames=end, start=0 if spool is None else lat)
+        elif extra:
+            atomic_outputs([report], [json_writer(extra[0][1])], overwrite=overwrite)
+        return MidiRendered(samples=y, fs=fs, info=meta, notes=notes, notices=list(notices))
 
 
 def default_output(path) -> Path:

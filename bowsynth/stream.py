@@ -67,6 +67,7 @@ import numpy as np
 from .driver import Driver
 from .dsp import BodyFilterStream, FirDecimator, SosChain, butter2_highpass
 from .errors import InputFileError, ParameterError
+from .validate import integer
 from .voicepool import (R_GL, R_GR, R_MU, R_SEMI, R_V0, R_VDEPTH, R_VRATE, R_XI, InstrumentPool,
                         INSTRUMENTS, MIN_SEMIS)
 
@@ -625,12 +626,8 @@ class MidiStream:
     def __init__(self, fs: int = 48000, *, oversample: int = 2, plan=None, cmap=None,
                  default_instrument: str = "violin", gain: float = 1.0, highpass: float = 10.0,
                  body: bool = True, notices=None):
-        if isinstance(fs, bool) or not isinstance(fs, (int, np.integer)) or not 8000 <= fs <= 384000:
-            raise ParameterError(f"fs = {fs!r} must be an integer sample rate in [8000, 384000] Hz")
-        if isinstance(oversample, bool) or not isinstance(oversample, (int, np.integer)) \
-                or not 1 <= oversample <= 64:
-            raise ParameterError(f"oversample = {oversample!r} must be an integer in [1, 64]")
-        self.fs, self.os = int(fs), int(oversample)
+        self.fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
+        self.os = integer(oversample, "oversample", 1, 64)
         self.performer = Performer(self.fs * self.os, plan=plan, cmap=cmap,
                                    default_instrument=default_instrument, notices=notices)
         self.decimator = FirDecimator(self.os, Performer.channels)

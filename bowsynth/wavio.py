@@ -143,7 +143,7 @@ class Spool:
     next run after a SIGKILL: it is named like the other temporary files of ``target``).
 
     ``gain_db`` (set when the whole signal is known) is applied as the frames are read
-    back; ``peak`` is the largest raw magnitude written.
+    back.
     """
 
     READ_FRAMES = 1 << 16
@@ -152,7 +152,6 @@ class Spool:
         self.path = _temp_name(Path(target))
         self.channels = int(channels)
         self.frames = 0
-        self.peak = 0.0
         self.gain_db = 0.0
         self._f = open(self.path, "w+b")
 
@@ -160,8 +159,6 @@ class Spool:
         """Append frames: ``(n,)`` for one channel or ``(channels, n)``."""
         y = np.asarray(y, dtype=np.float64)
         frames = y.reshape(self.channels, -1).T if y.ndim == 2 else y.reshape(-1, 1)
-        if frames.size:
-            self.peak = max(self.peak, float(np.max(np.abs(frames))))
         self._f.write(np.ascontiguousarray(frames).tobytes())
         self.frames += frames.shape[0]
 
@@ -380,7 +377,7 @@ def output_gain(peak_raw: float, normalize: float | None, gain: float | None = N
     if gain is not None:
         g_db = float(gain)
     elif normalize is not None:
-        g_db = (normalize - 20.0 * math.log10(peak_raw)) if peak_raw > 0 else 0.0
+        g_db = (normalize - db(peak_raw)) if peak_raw > 0 else 0.0
     else:
         g_db = 0.0
     if peak_raw == 0.0:
@@ -391,6 +388,11 @@ def output_gain(peak_raw: float, normalize: float | None, gain: float | None = N
                       f"{peak_raw:.3g}): the signal is nearly silent (check v0, the force and the "
                       "position)", BowsynthWarning, stacklevel=3)
     return g_db
+
+
+def db(x: float) -> float:
+    """20 log10 x (-inf at 0): a level in dB."""
+    return 20.0 * math.log10(x) if x > 0 else -math.inf
 
 
 def apply_gain(y: np.ndarray, g_db: float) -> np.ndarray:
