@@ -88,7 +88,7 @@ class Rendered:
 def _post_block(post, x: np.ndarray, pieces: list, spool) -> float:
     """Post-filter one output block (state carried), check it, keep or spool it; its peak."""
     for f in post:
-        x = f.process(x[None, :])[0] if isinstance(f, BodyFilterStream) else f.process(x)
+        x = f.process(x)
     if not np.all(np.isfinite(x)):
         raise InstabilityError("the rendered signal is not finite")
     if spool is None:

@@ -291,8 +291,9 @@ class FirDecimator:
 
 
 class BodyFilterStream:
-    """:class:`BodyFilter` with its state carried between blocks (``lfilter`` with ``zi``),
-    for several channels; the same output as ``BodyFilter.process`` on the whole signal."""
+    """:class:`BodyFilter` with its state carried between blocks, for ``channels`` rows
+    (a 1-D block when there is one); the same output as ``BodyFilter.process`` on the
+    whole signal."""
 
     def __init__(self, kind: str, fs: float, channels: int):
         self.f = BodyFilter(kind, fs)
