@@ -236,11 +236,7 @@ class BodyFilter:
 
     def process(self, x):
         """Filter a whole signal (starting from rest)."""
-        xt = lfilter(*self.tilt, x, np.zeros((1, 1)))
-        y = self.direct * xt
-        for g, b, a in self.bank:
-            y = y + g * lfilter(b, a, xt, np.zeros((1, 2)))
-        return self.scale * y
+        return BodyFilterStream(self, 1).process(x)
 
 
 
@@ -291,12 +287,12 @@ class FirDecimator:
 
 
 class BodyFilterStream:
-    """:class:`BodyFilter` with its state carried between blocks, for ``channels`` rows
-    (a 1-D block when there is one); the same output as ``BodyFilter.process`` on the
-    whole signal."""
+    """A :class:`BodyFilter` (or the kind of one, at ``fs``) with its state carried between
+    blocks, for ``channels`` rows (a 1-D block when there is one): cutting a signal into
+    blocks does not change a sample."""
 
-    def __init__(self, kind: str, fs: float, channels: int):
-        self.f = BodyFilter(kind, fs)
+    def __init__(self, kind: "str | BodyFilter", fs: float | None = None, channels: int = 1):
+        self.f = kind if isinstance(kind, BodyFilter) else BodyFilter(kind, fs)
         bt, at = self.f.tilt
         self.zt = np.zeros((channels, max(len(at), len(bt)) - 1))
         self.zb = [np.zeros((channels, max(len(a), len(b)) - 1)) for _, b, a in self.f.bank]
