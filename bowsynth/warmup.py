@@ -42,8 +42,10 @@ def _steps():
 
     def reference():
         from .reference import modal_string, waveguide_exact
-        modal_string(0.8, 0.1, 0.2, beta=0.01, friction={"law": "hyperbolic", "ratio": 0.5, "vc": 0.05},
-                     n_modes=8, dt=1e-2, duration=0.1)
+        vw = {"law": "hyperbolic", "ratio": 0.5, "vc": 0.05}
+        for gamma in (0.0, 1.0):                     # linear and Kirchhoff-Carrier kernels
+            modal_string(0.8, 0.1, 0.2, beta=0.01, Gamma=gamma, friction=vw, n_modes=8, dt=1e-2,
+                         duration=0.1)
         waveguide_exact(0.8, 0.1, 0.2, duration=1.0)
 
     def bench():
