@@ -378,7 +378,6 @@ def hysteresis_task(task):
     rows = []
     run = None
     state = None
-    t_sim = 0.0
     for i, (direction, v) in enumerate(seq):
         p, cols = resolve(cfg, {name: v})
         if cfg.model == "reference":
@@ -408,7 +407,6 @@ def hysteresis_task(task):
             et, ek, tt, sg = run.arrays(run.n * cfg.dt - cfg.hold)
             a = analyze_arrays(et, ek, tt, sg, p, window=min(cfg.window, cfg.hold / 2), f0_hz=cfg.f0_hz)
             run.t, run.sig = run.t[-1:], run.sig[-1:]     # keep memory flat (events are small)
-        t_sim += cfg.hold
         rows.append({**cols, "model": cfg.model, "direction": direction, "step": i, **_analysis_cols(a),
                      "sim_time": cfg.hold})
     wall = time.perf_counter() - tic
