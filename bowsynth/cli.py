@@ -267,32 +267,55 @@ def main(argv=None) -> int:
             warnings.simplefilter("always", BowsynthWarning)
             warnings.showwarning = _show_warning
             return _run(argv)
-    except KeyboardInterrupt:
-        print("bowsynth: interrupted", file=sys.stderr)
-        return 130
-    except Terminated:
-        print("bowsynth: terminated", file=sys.stderr)
-        return 143
-    except BrokenPipeError:                          # e.g. `bowsynth presets | head`
-        import os
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except BowsynthError as e:
-        _traceback(debug)
-        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
-        return 2
-    except OSError as e:                             # the disk, not the input
-        _traceback(debug)
-        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
-        return 1
-    except Exception as e:                           # a bug: say so, briefly
-        _traceback(debug)
-        print(f"bowsynth: internal error: {type(e).__name__}: {_one_line(e)}"
-              f"{'' if debug else ' (run with --debug for the traceback)'}", file=sys.stderr)
-        return 1
+    except (KeyboardInterrupt, Terminated) as e:
+        return _report_stop(e)
+    except Exception as e:
+        stop = _stop_behind(e)
+        if stop is None and _interrupted:            # a swallowed Ctrl-C broke what followed
+            stop = KeyboardInterrupt()
+        return _report_stop(stop) if stop is not None else _report_failure(e, debug)
     finally:
         sys.unraisablehook = hook
         _restore_sigint(previous)
+
+
+def _report_stop(e: BaseException) -> int:
+    """Ctrl-C (130) or SIGTERM (143): one line."""
+    if isinstance(e, Terminated):
+        print("bowsynth: terminated", file=sys.stderr)
+        return 143
+    print("bowsynth: interrupted", file=sys.stderr)
+    return 130
+
+
+def _stop_behind(e: BaseException):
+    """The KeyboardInterrupt or Terminated an exception was raised from, or None: numpy, for
+    one, turns a Ctrl-C during its import into an ImportError."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, (KeyboardInterrupt, Terminated)):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
+
+
+def _report_failure(e: Exception, debug: bool) -> int:
+    """One line for the exception that ended the run; the exit status."""
+    if isinstance(e, BrokenPipeError):               # e.g. `bowsynth presets | head`
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    _traceback(debug)
+    if isinstance(e, BowsynthError):
+        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    if isinstance(e, OSError):                       # the disk, not the input
+        print(f"bowsynth: error: {_one_line(e)}", file=sys.stderr)
+        return 1
+    print(f"bowsynth: internal error: {type(e).__name__}: {_one_line(e)}"          # a bug
+          f"{'' if debug else ' (run with --debug for the traceback)'}", file=sys.stderr)
+    return 1
 
 
 _interrupted = False

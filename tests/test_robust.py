@@ -328,24 +328,52 @@ def _env(**extra):
                 **extra)
 
 
+def _wait_for_mapping(p, marker, timeout=120.0):
+    """Block until the child process `p` has the shared object `marker` mapped (that is, it
+    is inside that library's import) or has exited; True if the marker was seen."""
+    t_end = time.monotonic() + timeout
+    while p.poll() is None and time.monotonic() < t_end:
+        try:
+            with open(f"/proc/{p.pid}/maps") as f:
+                if marker in f.read():
+                    return True
+        except OSError:
+            return False
+        time.sleep(0.001)
+    return False
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="needs /proc/PID/maps")
 def test_ctrl_c_during_start_up_is_one_line_130(tmp_path):
-    """SIGINT while the engine's modules are being imported (numpy, scipy, numba, the
+    """SIGINT while the engine's modules are being imported (numpy, numba and llvmlite, the
     kernels' cache): one line, status 130 (or the death by SIGINT that Python chooses when
-    an import machinery callback swallowed the KeyboardInterrupt: also 130 in a shell)."""
+    an import machinery callback swallowed the KeyboardInterrupt: also 130 in a shell).
+
+    The signal is sent at start-up phases seen in the child's memory map, not after fixed
+    delays: a delay lands before the interpreter has installed its own handler on a loaded
+    machine (a death by SIGINT before any of bowsynth runs, which no program can report)."""
+    phases = [("numpy", 0.0), ("llvmlite", 0.0), ("llvmlite", 0.5), ("llvmlite", 1.5)]
     seen = 0
-    for delay in (0.4, 0.8, 1.6):                    # the whole run takes ~3.5 s here
+    for k, (marker, after) in enumerate(phases):
         p = subprocess.Popen([sys.executable, "-m", "bowsynth.cli", "render", "--duration", "30",
-                              "--out", str(tmp_path / f"i{delay}.wav")], cwd=tmp_path, env=_env(),
+                              "--out", str(tmp_path / f"i{k}.wav")], cwd=tmp_path, env=_env(),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-        time.sleep(delay)
+        reached = _wait_for_mapping(p, marker)
+        time.sleep(after)
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=120)
-        if p.returncode == 0:                         # finished before the signal (a fast machine)
+        assert reached, (marker, p.returncode, err)
+        assert p.returncode in (0, 130, -signal.SIGINT), (marker, after, p.returncode, err)
+        outputs = sorted(f.name for f in tmp_path.iterdir())
+        if outputs == [f"i{k}.wav", f"i{k}.wav.json"]:  # finished before the signal, or the
+            assert err == ""                            # signal came as the interpreter exited
+            for f in tmp_path.iterdir():
+                f.unlink()
             continue
         seen += 1
-        assert p.returncode in (130, -signal.SIGINT), (p.returncode, err)
-        assert err == "bowsynth: interrupted\n", err
+        assert p.returncode != 0, (marker, after, err)
+        assert err == "bowsynth: interrupted\n", (marker, after, err)
         assert not list(tmp_path.iterdir())
     assert seen
 
@@ -434,3 +462,17 @@ def test_normalising_a_subnormal_peak_does_not_overflow(tmp_path):
     with pytest.warns(bowsynth.BowsynthWarning, match="nearly silent"):
         y = bowsynth.render(str(p), 0.002)
     assert np.all(np.isfinite(y)) and 0.85 < np.max(np.abs(y)) < 0.9
+
+
+def test_an_error_raised_from_a_ctrl_c_is_an_interrupt(capsys, monkeypatch):
+    """numpy re-raises a Ctrl-C during its import as an ImportError: still status 130."""
+    import bowsynth.cli as cli
+
+    def broken_import(argv):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ImportError("IMPORTANT: PLEASE READ THIS FOR ADVICE ...")
+    monkeypatch.setattr(cli, "_run", broken_import)
+    assert cli.main(["render"]) == 130
+    assert capsys.readouterr().err == "bowsynth: interrupted\n"
