@@ -137,8 +137,44 @@ def fr_fold(d, law, r, vc):
 
 
 @njit(cache=CACHE, _nrt=False)
+def fr_branch_floor(d, law, r, vc):
+    """Lowest slip velocity the slip+ branch's root may take: the fold h* where there is one;
+    without a fold the branch ends at h = 0 and its root is continued smoothly below 0, down
+    to where g(h) = h + d phi(h) stops increasing (at most vc/2 (hyperbolic) or vc
+    (exponential) below 0).  A Runge-Kutta stage that evaluates the branch a little past its
+    end then sees a smooth right-hand side instead of the kink of a clamp at 0."""
+    hs, gm = fr_fold(d, law, r, vc)
+    if hs > 0.0 or law == LAW_COULOMB:
+        return hs
+    k = d * (1.0 - r) * vc if law == LAW_HYPERBOLIC else d * (1.0 - r) / vc
+    if law == LAW_HYPERBOLIC:
+        return max(math.sqrt(k) - vc, -0.5 * vc)
+    return max(vc * math.log(k), -vc) if k > 0.0 else -vc
+
+
+# rom: slip near a fold is integrated in the slip velocity where the branch's slope
+# 1 + d phi'(h) in the load-line coordinate is below ROM_FOLD_ZONE (rom_fold_advance)
+ROM_FOLD_ZONE = 0.5
+ROM_MAX_FOLD_STEPS = 4096   # steps in the slip velocity within one substep
+
+
+@njit(cache=CACHE, _nrt=False)
+def fr_zone_edge(d, law, r, vc, hs):
+    """The load-line value w = g(x) at the edge of a fold's zone, where the branch's slope
+    1 + d phi'(x) equals ROM_FOLD_ZONE (x > h*); g_min = g(h*) without a fold."""
+    if hs <= 0.0:
+        return hs + d * fr_phi(hs, law, r, vc)
+    if law == LAW_HYPERBOLIC:
+        x = math.sqrt(d * (1.0 - r) * vc / (1.0 - ROM_FOLD_ZONE)) - vc
+    else:
+        x = vc * math.log(d * (1.0 - r) / (vc * (1.0 - ROM_FOLD_ZONE)))
+    return x + d * fr_phi(x, law, r, vc)
+
+
+@njit(cache=CACHE, _nrt=False)
 def fr_slip_root(w, d, law, r, vc, hs):
-    """Stable slip velocity h > h* with h + d phi(h) = w (requires w >= g_min)."""
+    """Stable slip velocity h > hs with h + d phi(h) = w (hs: the fold h*, or a lower floor
+    for a branch continued past its end, fr_branch_floor; w below the branch gives hs)."""
     if law == LAW_COULOMB:
         return max(w - d, 0.0)
     if law == LAW_HYPERBOLIC:
@@ -1497,7 +1533,7 @@ RF_Y1, RF_Y2, RF_K, RF_L, RF_T, RF_PREV, RF_LEN = 0, 1, 2, 3, 4, 5, 5 + N_CTRL
 RI_N, RI_BRANCH, RI_LEN = 0, 1, 2
 # coefficients
 (CF_MU, CF_XI, CF_BETA, CF_GAMMA, CF_EPS, CF_S1, CF_S3, CF_P, CF_Q, CF_SIG, CF_R, CF_VC,
- CF_HSTAR, CF_GMIN, CF_LEN) = range(15)
+ CF_HSTAR, CF_GMIN, CF_HLO, CF_GZONE, CF_LEN) = range(17)
 
 GL8_X = (-0.9602898564975363, -0.7966664774136267, -0.5255324099163290, -0.1834346424956498,
          0.1834346424956498, 0.5255324099163290, 0.7966664774136267, 0.9602898564975363)
@@ -1544,6 +1580,8 @@ def rom_coefs(ctrl, s, law, gamma_, eps, cf):
         hs, gm = fr_fold(d, law, cf[CF_R], cf[CF_VC])
         cf[CF_HSTAR] = hs
         cf[CF_GMIN] = gm
+        cf[CF_HLO] = fr_branch_floor(d, law, cf[CF_R], cf[CF_VC])
+        cf[CF_GZONE] = fr_zone_edge(d, law, cf[CF_R], cf[CF_VC], hs)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1656,18 +1694,21 @@ def rom_slip_h(w, y1, sgn, law, cf):
 
     Gamma = 0: the closed-form load-line root.  Gamma > 0: Newton safeguarded by
     bisection on a bracket [lo, hi] of the stable branch (F(lo) <= 0 < F(hi)),
-    started from the Gamma = 0 root with the gap at lambda = +-1.
+    started from the Gamma = 0 root with the gap at lambda = +-1.  Below the end of a
+    branch without a fold the root is continued smoothly (fr_branch_floor).
     """
     r = cf[CF_R]
     vc = cf[CF_VC]
     if cf[CF_GAMMA] == 0.0:
-        return fr_slip_root(sgn * w, rom_dpm(y1, 0.0, cf), law, r, vc, cf[CF_HSTAR])
+        return fr_slip_root(sgn * w, rom_dpm(y1, 0.0, cf), law, r, vc, cf[CF_HLO])
     d1 = rom_dpm(y1, sgn * 1.0, cf)
     hs, gm = fr_fold(d1, law, r, vc)
-    x = fr_slip_root(sgn * w, d1, law, r, vc, hs)
-    # bracket: F < 0 below the stable root (down to the fold), F > 0 above
-    lo = hs
+    lo = fr_branch_floor(d1, law, r, vc)
+    x = fr_slip_root(sgn * w, d1, law, r, vc, lo)
+    # bracket: F < 0 below the stable root (down to the fold or the floor), F > 0 above
     F, dF = rom_slip_residual(lo, w, y1, sgn, law, cf)
+    if F > 0.0 and hs <= 0.0:
+        return lo              # far below the end of a branch without a fold
     if F > 0.0 and dF != 0.0:
         # near or past the fold: the branch ends at the minimum of F (golden section)
         a_ = 0.0
@@ -1775,6 +1816,14 @@ def rom_rhs(y, br, v0, law, cf, dy):
     Coulomb law lambda = +-1 and it is the slip dynamics.
     """
     lam = rom_lambda(y, br, v0, law, cf)
+    rom_rhs_at(y, lam, cf, dy)
+    return lam
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_rhs_at(y, lam, cf, dy):
+    """rom_rhs at a given lambda; returns dD/dybar1 (the load-line integral's derivative at
+    fixed lambda)."""
     g = rom_gamma(lam, cf)
     D, Y2, dD, dY = rom_integrals(y[0], g, cf)
     s1 = cf[CF_S1]
@@ -1785,7 +1834,159 @@ def rom_rhs(y, br, v0, law, cf, dy):
     dy[0] = y2
     dy[1] = -G - dY * y2
     dy[2] = cf[CF_SIG] * kap / cf[CF_EPS] + (dD - s1 * dY) * y2
-    return lam
+    return dD
+
+
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_has_fold(br, law, cf, y1):
+    """True on a velocity-weakening slip branch whose friction law folds (it ends at h*)."""
+    if br == 0 or br == BRANCH_FREE or law == LAW_COULOMB or cf[CF_MU] == 0.0:
+        return False
+    if cf[CF_GAMMA] == 0.0:
+        return cf[CF_HSTAR] > 0.0
+    hs, gm = rom_fold(y1, law, cf)
+    return hs > 0.0
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_zone_event(y, br, v0, law, cf):
+    """Positive outside a fold's zone on a folding slip branch, <= 0 inside it: the branch's
+    slope 1 + d_pm phi'(x) at the state's slip velocity x minus ROM_FOLD_ZONE (for Gamma = 0
+    the same sign as br w - g_zone, linear in the state)."""
+    w = v0 - cf[CF_S1] * y[1] + y[2]
+    if cf[CF_GAMMA] == 0.0:
+        return br * w - cf[CF_GZONE]
+    x = rom_slip_h(w, y[0], br, law, cf)
+    F, dF = rom_slip_residual(x, w, y[0], br, law, cf)
+    return dF - ROM_FOLD_ZONE
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_fold_rhs(x, Y, br, law, cf, dy, dY):
+    """The slip dynamics with the slip velocity x = |h| as the independent variable.
+
+    Y = (t, ybar1, ytilde2, kappatilde).  On the branch F(x, y) = x + sgn D(ybar1, sgn phi(x))
+    - sgn w = 0, so x' = sgn (w' - dD/dybar1 ybar1') / F_x with F_x = 1 + d_pm phi'(x), which
+    is infinite at the fold F_x = 0, where dt/dx = 1 / x' is 0: in x the solution is smooth up
+    to and through the fold (t(x) has its maximum there), in t it has a square-root
+    singularity.  dY/dx = (1, y') / x'.  Returns F_x.
+    """
+    lam = br * fr_phi(x, law, cf[CF_R], cf[CF_VC])
+    dD = rom_rhs_at(Y[1:4], lam, cf, dy)
+    Fx = 1.0 + rom_dpm(Y[1], lam, cf) * fr_dphi(x, law, cf[CF_R], cf[CF_VC])
+    wdot = -cf[CF_S1] * dy[1] + dy[2] - dD * dy[0]
+    tx = Fx / (br * wdot)
+    dY[0] = tx
+    for i in range(3):
+        dY[i + 1] = dy[i] * tx
+    return Fx
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_fold_rk4(x, dx, Y, dY0, br, law, cf, dy, kx, tmp, out):
+    """One Runge-Kutta-4 step of rom_fold_rhs from (x, Y) to x + dx (dY0 = the rhs at x)."""
+    for i in range(4):
+        tmp[i] = Y[i] + 0.5 * dx * dY0[i]
+    rom_fold_rhs(x + 0.5 * dx, tmp, br, law, cf, dy, kx[0])
+    for i in range(4):
+        tmp[i] = Y[i] + 0.5 * dx * kx[0, i]
+    rom_fold_rhs(x + 0.5 * dx, tmp, br, law, cf, dy, kx[1])
+    for i in range(4):
+        tmp[i] = Y[i] + dx * kx[1, i]
+    rom_fold_rhs(x + dx, tmp, br, law, cf, dy, kx[2])
+    for i in range(4):
+        out[i] = Y[i] + dx * (dY0[i] + 2.0 * kx[0, i] + 2.0 * kx[1, i] + kx[2, i]) / 6.0
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_fold_advance(y, br, v0, law, cf, span, hsub, enter, fx):
+    """Advance slip near a fold in the slip velocity x, for at most ``span`` time units.
+
+    Steps of dx with dt <= the substep ``hsub`` (shrinking as F_x does toward the fold, so that the
+    steps in x stay proportional to the substep and the method keeps its order 4); a step
+    that would pass the end of the span is shortened to end on it (t(x) is inverted on the
+    step's cubic Hermite dense output, then Newton on the step itself), a step that reaches
+    the fold ends on it exactly (the fold's x is h*, or for Gamma > 0 the root of F_x at the
+    step's end, iterated).  ``enter``: the state was just put on the zone's edge (its first
+    step is taken even if rounding left the slope a little above ROM_FOLD_ZONE).  ``fx`` is
+    scratch (rom_work_shape rows FX_ROWS).
+
+    Returns (time advanced, state): 1 the fold was reached (the branch ends there), 0 the span
+    is done, -1 the state is not approaching a fold in the zone (integrate in t), -2 too many
+    steps.
+    """
+    Y0 = fx[0, :4]
+    Y1 = fx[1, :4]
+    d0 = fx[2, :4]
+    d1 = fx[3, :4]
+    kx = fx[4:7, :4]
+    tmp = fx[7, :4]
+    dy = fx[8, :3]
+    done = 0.0
+    for n in range(ROM_MAX_FOLD_STEPS):
+        w = v0 - cf[CF_S1] * y[1] + y[2]
+        x0 = rom_slip_h(w, y[0], br, law, cf)
+        Y0[0] = 0.0
+        for i in range(3):
+            Y0[i + 1] = y[i]
+        Fx0 = rom_fold_rhs(x0, Y0, br, law, cf, dy, d0)
+        if Fx0 <= 0.0:
+            return done, 1                # at the fold (to rounding)
+        if not (d0[0] < 0.0 and (Fx0 <= ROM_FOLD_ZONE or (enter and n == 0))):
+            return done, -1               # moving away from the fold, or left the zone
+        rest = span - done
+        # aim past the span's end (then land on it) rather than fall short of it by rounding
+        dx = min(1.5 * rest, hsub * Fx0 / ROM_FOLD_ZONE) / -d0[0]
+        if cf[CF_GAMMA] == 0.0:
+            xf_ = cf[CF_HSTAR]
+        else:
+            xf_, _g = rom_fold(y[0], law, cf)
+        hit = x0 - dx <= xf_ + 0.25 * dx
+        x1 = xf_ if hit else x0 - dx
+        rom_fold_rk4(x0, x1 - x0, Y0, d0, br, law, cf, dy, kx, tmp, Y1)
+        if hit and cf[CF_GAMMA] > 0.0:
+            for _it in range(4):          # the fold moves with ybar1: end on F_x = 0
+                xn, _g = rom_fold(Y1[1], law, cf)
+                if abs(xn - x1) <= 1e-14 * (1.0 + abs(x1)):
+                    break
+                x1 = xn
+                rom_fold_rk4(x0, x1 - x0, Y0, d0, br, law, cf, dy, kx, tmp, Y1)
+        if Y1[0] > rest:
+            # end on the span: t(x1) passes it; invert t(x) on the Hermite dense output
+            rom_fold_rhs(x1, Y1, br, law, cf, dy, d1)
+            lo = 0.0
+            hi = 1.0
+            for _it in range(64):
+                u = 0.5 * (lo + hi)
+                tu = (u * u * (3.0 - 2.0 * u) * Y1[0]
+                      + (x1 - x0) * (u * (1.0 - u) * (1.0 - u) * d0[0] + u * u * (u - 1.0) * d1[0]))
+                if tu >= rest:
+                    hi = u
+                else:
+                    lo = u
+                if hi - lo <= 1e-15:
+                    break
+            xs = x0 + hi * (x1 - x0)
+            rom_fold_rk4(x0, xs - x0, Y0, d0, br, law, cf, dy, kx, tmp, Y1)
+            rom_fold_rhs(xs, Y1, br, law, cf, dy, d1)
+            # the step ends at t = rest + err, err of the dense output's order (dx^4):
+            # move along the solution to t = rest to first order in x (smooth in x)
+            ex = -(Y1[0] - rest) / d1[0] if d1[0] != 0.0 else 0.0
+            if abs(ex) > abs(xs - x0):
+                ex = 0.0
+            for i in range(3):
+                y[i] = Y1[i + 1] + ex * d1[i + 1]
+            return span, 0
+        for i in range(3):
+            y[i] = Y1[i + 1]
+        done += Y1[0]
+        if hit:
+            return done, 1
+        if done >= span:
+            return span, 0
+    return done, -2
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1975,13 +2176,41 @@ def modes_sample(zm, phi_dt, phi_tmp, kt, kl, nk, dts, cf, c2):
             modes_piece(zm, phi_tmp, False, h, kl[q], kl[q + 1], mu, cf, c2)
 
 
+@njit(cache=CACHE, _nrt=False)
+def rom_switch(y, br, v0, law, cf, t_ev, t_knot, ne, nk, nm, ev_t, ev_k, ev_lb, ev_la, kt, kl):
+    """End branch br at the state y (an event at time t_ev, t_knot into the sample): record
+    the event and lambda's jump as two knots of lambda(t).  Returns (event count or a
+    failure code, knot count, the new branch)."""
+    lb = rom_lambda(y, br, v0, law, cf)
+    nb = rom_next_branch(y, br, v0, law, cf)
+    la = rom_lambda(y, nb, v0, law, cf)
+    if ne >= ev_t.shape[0]:
+        return ERR_EVENTS, nk, nb
+    ev_t[ne] = t_ev
+    ev_k[ne] = EV_STICK if nb == 0 else EV_SLIP
+    ev_lb[ne] = lb
+    ev_la[ne] = la
+    if nk < ROM_MAX_KNOTS - 2:
+        kt[nk] = t_knot
+        kl[nk] = lb
+        kt[nk + 1] = t_knot
+        kl[nk + 1] = la
+        nk += 2
+    elif nm > 0:
+        return ERR_KNOTS, nk, nb
+    return ne + 1, nk, nb
+
+
 ROM_MAX_EVENTS = 16     # switches located inside one substep
 ROM_MAX_KNOTS = 40      # knots of lambda(t) per sample for the harmonic modes (work rows 20, 21)
 
 
+FX_ROWS = slice(35, 44)  # rom_fold_advance's scratch rows
+
+
 def rom_work_shape(n_modes):
     """Shape of rom_process's scratch array for ``n_modes`` harmonic modes."""
-    return (35, max(n_modes, ROM_MAX_KNOTS))
+    return (44, max(n_modes, ROM_MAX_KNOTS))
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1998,6 +2227,8 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     substep, the substep is redone exactly to the event, the branch switches
     (lambda jumps along the load line where the friction law folds: w is
     continuous, lambda re-slaves to the new branch), and the substep goes on.
+    Slip near a fold is integrated in the slip velocity instead of t
+    (rom_fold_advance: smooth there, so the event times keep RK4's order).
     Returns the number of events, or a failure code: ERR_EVENTS (overflow),
     ERR_NONFINITE, ERR_SUBSTEP (more than ROM_MAX_EVENTS switches in one substep: a
     chattering contact), ERR_KNOTS (more switches in one sample than the modes' knot
@@ -2028,6 +2259,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     ynew = work[27, :3]
     f1 = work[28, :3]
     yh = work[29, :3]
+    fx = work[FX_ROWS]
     for s in range(nsamp):
         n = xi_[RI_N]
         changed = n == 0 or controls_changed(ctrl, s, xf, RF_PREV)
@@ -2111,8 +2343,30 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
         for sub in range(nsub):
             tau = 0.0
             guard = 0
+            to_x = False       # just entered a fold's zone: go on in the slip velocity
             while tau < hs and guard < ROM_MAX_EVENTS:
                 guard += 1
+                fold = rom_has_fold(br, law, cf, y[0])
+                ze = rom_zone_event(y, br, v0, law, cf) if fold else 1.0
+                if fold and (to_x or ze <= 0.0):
+                    # near the fold: integrate in the slip velocity (rom_fold_advance)
+                    adv, st = rom_fold_advance(y, br, v0, law, cf, hs - tau, hs, to_x, fx)
+                    to_x = False
+                    if st == -2:
+                        return ERR_SUBSTEP
+                    if st == 0:
+                        tau = hs
+                        break
+                    tau += adv
+                    if st == 1:         # the slip branch ends at the fold
+                        ne, nk, br = rom_switch(y, br, v0, law, cf, t0 + sub * hs + tau, sub * hs + tau,
+                                                ne, nk, nm, ev_t, ev_k, ev_lb, ev_la, kt, kl)
+                        if ne < 0:
+                            return ne
+                        continue
+                    if tau >= hs:
+                        break
+                    ze = rom_zone_event(y, br, v0, law, cf)
                 step = hs - tau
                 rom_rhs(y, br, v0, law, cf, k1)
                 linear = rom_is_linear(br, law, cf)
@@ -2131,8 +2385,14 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                         rom_linear_step(y, v0, Plin, ynew)
                 else:
                     rom_rk4(y, br, v0, law, cf, step, k1, k2, k3, k4, tmp, ynew)
-                ea = rom_event(y, br, v0, law, cf)
-                eb = rom_event(ynew, br, v0, law, cf)
+                # the event: the branch's end, or on a folding slip branch the zone's entry
+                zone = fold and ze > 0.0
+                if zone:
+                    ea = ze
+                    eb = rom_zone_event(ynew, br, v0, law, cf)
+                else:
+                    ea = rom_event(y, br, v0, law, cf)
+                    eb = rom_event(ynew, br, v0, law, cf)
                 if not (ea > 0.0 and eb <= 0.0):
                     for i in range(3):
                         y[i] = ynew[i]
@@ -2150,7 +2410,11 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                     h11 = u * u * (u - 1.0)
                     for i in range(3):
                         yh[i] = h00 * y[i] + h10 * step * k1[i] + h01 * ynew[i] + h11 * step * f1[i]
-                    if rom_event(yh, br, v0, law, cf) <= 0.0:
+                    if zone:
+                        eu = rom_zone_event(yh, br, v0, law, cf)
+                    else:
+                        eu = rom_event(yh, br, v0, law, cf)
+                    if eu <= 0.0:
                         hi = u
                     else:
                         lo = u
@@ -2165,26 +2429,14 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                     rom_rk4(y, br, v0, law, cf, th * step, k1, k2, k3, k4, tmp, ynew)
                 for i in range(3):
                     y[i] = ynew[i]
-                lb = rom_lambda(y, br, v0, law, cf)
-                nb = rom_next_branch(y, br, v0, law, cf)
-                la = rom_lambda(y, nb, v0, law, cf)
-                if ne >= cap:
-                    return ERR_EVENTS
-                ev_t[ne] = t0 + sub * hs + tau + th * step
-                ev_k[ne] = EV_STICK if nb == 0 else EV_SLIP
-                ev_lb[ne] = lb
-                ev_la[ne] = la
-                ne += 1
-                if nk < ROM_MAX_KNOTS - 2:
-                    kt[nk] = sub * hs + tau + th * step
-                    kl[nk] = lb
-                    kt[nk + 1] = kt[nk]
-                    kl[nk + 1] = la
-                    nk += 2
-                elif nm > 0:
-                    return ERR_KNOTS
-                br = nb
                 tau += th * step
+                if zone:
+                    to_x = True
+                    continue
+                ne, nk, br = rom_switch(y, br, v0, law, cf, t0 + sub * hs + tau, sub * hs + tau,
+                                        ne, nk, nm, ev_t, ev_k, ev_lb, ev_la, kt, kl)
+                if ne < 0:
+                    return ne
             if tau < hs:
                 return ERR_SUBSTEP
             for i in range(3):

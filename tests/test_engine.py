@@ -244,6 +244,35 @@ def test_rom_event_times_match_a_1000x_finer_step():
     assert np.max(dt_err) < dt / 1000, np.max(dt_err) / dt
 
 
+@pytest.mark.parametrize("law, vc, Gamma", [("hyperbolic", 0.05, 0.0),     # slip ends at a fold
+                                             ("exponential", 0.05, 0.0),
+                                             ("hyperbolic", 0.05, 1.0),
+                                             ("hyperbolic", 0.5, 0.0)])     # ends at h = 0
+def test_rom_event_times_converge_at_order_4(law, vc, Gamma):
+    """Issue 12: the rom's event times converge at its nominal order (RK4) under step
+    refinement, also where slip ends at a fold of the friction law (integrated there in the
+    slip velocity: in time the solution has a square-root singularity, which held the
+    order at 1.5) and where it ends at h = 0 (the root continued past the branch's end, not
+    clamped: a clamp put a kink into the Runge-Kutta stages and held the order at 2).
+    Measured: largest event-time error over 40 time units against dt = 1/1280, dt = 1/40,
+    1/80, 1/160: 1.0e-6, 7.3e-8, 4.8e-9 (fold; before 1.6e-4, 5.3e-5, 1.8e-5), 6.1e-7,
+    3.7e-8, 2.3e-9 (no fold; before 1.8e-6, 5.0e-7, 1.3e-7)."""
+    p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.05, Gamma=Gamma,
+             friction={"law": law, "ratio": 0.5, "vc": vc})
+
+    def events(dt):
+        return simulate("rom", p, 40.0, dt=dt, outputs=["friction"], block_size=4096).events
+
+    ref = events(1 / 640)
+    err = []
+    for dt in (1 / 40, 1 / 80):
+        e = events(dt)
+        assert len(e) == len(ref) >= 12 and np.array_equal(e["kind"], ref["kind"])
+        err.append(np.max(np.abs(e["time"] - ref["time"])))
+    order = np.log2(err[0] / err[1])
+    assert err[0] < 3e-6 and order > 3.5, (err, order)
+
+
 @pytest.mark.parametrize("model", ["exact", "rom"])
 def test_jumps_land_on_the_friction_curve(model):
     # a release jumps from lambda = 1 to the stable slip root at w = d (the load line),
