@@ -155,6 +155,7 @@ def fr_branch_floor(d, law, r, vc):
 # rom: slip near a fold is integrated in the slip velocity where the branch's slope
 # 1 + d phi'(h) in the load-line coordinate is below ROM_FOLD_ZONE (rom_fold_advance)
 ROM_FOLD_ZONE = 0.5
+ROM_FOLD_TIME = 0.05        # ... and the fold is less than this far ahead in time
 ROM_MAX_FOLD_STEPS = 4096   # steps in the slip velocity within one substep
 
 
@@ -1846,7 +1847,7 @@ def rom_has_fold(br, law, cf, y1):
         return False
     if cf[CF_GAMMA] == 0.0:
         return cf[CF_HSTAR] > 0.0
-    hs, gm = rom_fold(y1, law, cf)
+    hs, gm = fr_fold(rom_dpm(y1, br * 1.0, cf), law, cf[CF_R], cf[CF_VC])
     return hs > 0.0
 
 
@@ -1934,18 +1935,22 @@ def rom_fold_advance(y, br, v0, law, cf, span, hsub, enter, fx):
         Fx0 = rom_fold_rhs(x0, Y0, br, law, cf, dy, d0)
         if Fx0 <= 0.0:
             return done, 1                # at the fold (to rounding)
-        if not (d0[0] < 0.0 and (Fx0 <= ROM_FOLD_ZONE or (enter and n == 0))):
+        if not (d0[0] < 0.0 and ((enter and n == 0) or rom_zone_event(y, br, v0, law, cf) <= 0.0)):
             return done, -1               # moving away from the fold, or left the zone
-        rest = span - done
-        # aim past the span's end (then land on it) rather than fall short of it by rounding
-        dx = min(1.5 * rest, hsub * Fx0 / ROM_FOLD_ZONE) / -d0[0]
         if cf[CF_GAMMA] == 0.0:
             xf_ = cf[CF_HSTAR]
         else:
             xf_, _g = rom_fold(y[0], law, cf)
+        if (x0 - xf_) * -d0[0] > 2.0 * ROM_FOLD_TIME:
+            return done, -1               # the fold is not near in time (t(x) ~ quadratic)
+        rest = span - done
+        # aim past the span's end (then land on it) rather than fall short of it by rounding
+        dx = min(1.5 * rest, hsub * Fx0 / ROM_FOLD_ZONE) / -d0[0]
         hit = x0 - dx <= xf_ + 0.25 * dx
         x1 = xf_ if hit else x0 - dx
         rom_fold_rk4(x0, x1 - x0, Y0, d0, br, law, cf, dy, kx, tmp, Y1)
+        if not (0.0 < Y1[0] <= 4.0 * (x0 - x1) * -d0[0]):
+            return done, -1               # x turns within the step (x' = 0): integrate in t
         if hit and cf[CF_GAMMA] > 0.0:
             for _it in range(4):          # the fold moves with ybar1: end on F_x = 0
                 xn, _g = rom_fold(Y1[1], law, cf)
@@ -2346,12 +2351,14 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
             to_x = False       # just entered a fold's zone: go on in the slip velocity
             while tau < hs and guard < ROM_MAX_EVENTS:
                 guard += 1
+                inside = False
                 fold = rom_has_fold(br, law, cf, y[0])
                 ze = rom_zone_event(y, br, v0, law, cf) if fold else 1.0
                 if fold and (to_x or ze <= 0.0):
                     # near the fold: integrate in the slip velocity (rom_fold_advance)
                     adv, st = rom_fold_advance(y, br, v0, law, cf, hs - tau, hs, to_x, fx)
                     to_x = False
+                    inside = st == -1 and adv == 0.0     # in the zone, but integrate in t
                     if st == -2:
                         return ERR_SUBSTEP
                     if st == 0:
@@ -2386,7 +2393,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                 else:
                     rom_rk4(y, br, v0, law, cf, step, k1, k2, k3, k4, tmp, ynew)
                 # the event: the branch's end, or on a folding slip branch the zone's entry
-                zone = fold and ze > 0.0
+                zone = fold and ze > 0.0 and not inside
                 if zone:
                     ea = ze
                     eb = rom_zone_event(ynew, br, v0, law, cf)

@@ -273,6 +273,20 @@ def test_rom_event_times_converge_at_order_4(law, vc, Gamma):
     assert err[0] < 3e-6 and order > 3.5, (err, order)
 
 
+def test_rom_plays_an_instrument_preset():
+    """The default preset through the rom (Gamma = 75, a tiny vc): its slip velocity can turn
+    inside a fold's zone (x' = 0), where the slip velocity is no variable to integrate in; a
+    first version of the fold integration then stepped backwards in time (a chattering-contact
+    error at 1.56 s). It bursts (runs of one release per period, 2.05-2.15 time units: the
+    rom's friction oscillator is flat), with 126 releases as before the fold integration."""
+    from bowsynth.audio import render_full
+    r = render_full("default", 2.0, model="rom", keep_events=True)
+    assert np.all(np.isfinite(r.samples)) and np.max(np.abs(r.samples)) > 0.5
+    rel = r.events["time"][r.events["kind"] == "slip"]
+    iv = np.diff(rel)
+    assert rel.size > 100 and 2.0 < np.median(iv) < 2.2, (rel.size, np.median(iv))
+
+
 @pytest.mark.parametrize("model", ["exact", "rom"])
 def test_jumps_land_on_the_friction_curve(model):
     # a release jumps from lambda = 1 to the stable slip root at w = d (the load line),
