@@ -45,6 +45,7 @@ ERR_WORK = -5           # exact: the tension shortens the lines so fast that the
                         # are refitted nearly every sample (unbounded work)
 ERR_SUBSTEP = -6        # rom: more than ROM_MAX_EVENTS switches inside one substep
 ERR_KNOTS = -7          # rom: more switches in one sample than the harmonic modes' knots hold
+ERR_FOLD = -8           # rom: more than ROM_MAX_FOLD_STEPS steps in the slip velocity in a substep
 
 # reconstruction of the delay-line signal between cell averages
 RECON_CONSTANT, RECON_PPM = 0, 1
@@ -2237,7 +2238,8 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     Returns the number of events, or a failure code: ERR_EVENTS (overflow),
     ERR_NONFINITE, ERR_SUBSTEP (more than ROM_MAX_EVENTS switches in one substep: a
     chattering contact), ERR_KNOTS (more switches in one sample than the modes' knot
-    list holds).
+    list holds), ERR_FOLD (more than ROM_MAX_FOLD_STEPS steps in the slip velocity
+    within one substep).
 
     ``zm`` (2, K) holds the string's modes k = 2 .. K+1 driven by the ROM's
     friction force (the normal-bundle modes z of x = W(y, lambda) + z written
@@ -2360,7 +2362,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                     to_x = False
                     inside = st == -1 and adv == 0.0     # in the zone, but integrate in t
                     if st == -2:
-                        return ERR_SUBSTEP
+                        return ERR_FOLD
                     if st == 0:
                         tau = hs
                         break

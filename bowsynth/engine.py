@@ -292,6 +292,10 @@ class Voice:
             raise InstabilityError(f"more than {(K.ROM_MAX_KNOTS - 2) // 2} switches in one sample in "
                                    f"the {where} ({names}): a chattering contact; use harmonics=0 "
                                    "or change the friction law")
+        if code == K.ERR_FOLD:
+            raise InstabilityError(f"more than {K.ROM_MAX_FOLD_STEPS} steps of the slip velocity near a "
+                                   f"friction fold inside one substep in the {where} ({names}): "
+                                   "raise substeps or change the friction law")
         if code == K.ERR_TENSION:
             T = float(self.xf[K.XF_C]) ** 2
             raise InstabilityError(f"in the {where} the Kirchhoff-Carrier tension reached T = {T:.4g} "

@@ -198,7 +198,7 @@ def test_the_effective_hang_is_bounded():
 
 def test_failure_codes_are_named_and_distinct():
     codes = [K.ERR_SHORT_DELAY, K.ERR_EVENTS, K.ERR_NONFINITE, K.ERR_TENSION, K.ERR_WORK,
-             K.ERR_SUBSTEP, K.ERR_KNOTS]
+             K.ERR_SUBSTEP, K.ERR_KNOTS, K.ERR_FOLD]
     assert len(set(codes)) == len(codes) and all(c < 0 for c in codes)
     v = Voice("rom", P, dt=0.01)
     for code in codes:                       # every code has its own message
