@@ -1866,6 +1866,21 @@ def rom_zone_event(y, br, v0, law, cf):
 
 
 @njit(cache=CACHE, _nrt=False)
+def rom_zone_event_at(y, lam, br, v0, law, cf):
+    """rom_zone_event given the state's slaved lambda (the slip velocity from phi's inverse,
+    no root solve)."""
+    if cf[CF_GAMMA] == 0.0:
+        return br * (v0 - cf[CF_S1] * y[1] + y[2]) - cf[CF_GZONE]
+    r = cf[CF_R]
+    vc = cf[CF_VC]
+    a = abs(lam) - r
+    if a <= 0.0:
+        return 1.0                     # phi -> r: far from the fold
+    x = (1.0 - r) * vc / a - vc if law == LAW_HYPERBOLIC else -vc * math.log(a / (1.0 - r))
+    return 1.0 + rom_dpm(y[0], lam, cf) * fr_dphi(max(x, 0.0), law, r, vc) - ROM_FOLD_ZONE
+
+
+@njit(cache=CACHE, _nrt=False)
 def rom_fold_rhs(x, Y, br, law, cf, dy, dY):
     """The slip dynamics with the slip velocity x = |h| as the independent variable.
 
@@ -2355,7 +2370,8 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                 guard += 1
                 inside = False
                 fold = rom_has_fold(br, law, cf, y[0])
-                ze = rom_zone_event(y, br, v0, law, cf) if fold else 1.0
+                lam_y = rom_rhs(y, br, v0, law, cf, k1)
+                ze = rom_zone_event_at(y, lam_y, br, v0, law, cf) if fold else 1.0
                 if fold and (to_x or ze <= 0.0):
                     # near the fold: integrate in the slip velocity (rom_fold_advance)
                     adv, st = rom_fold_advance(y, br, v0, law, cf, hs - tau, hs, to_x, fx)
@@ -2375,9 +2391,9 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                         continue
                     if tau >= hs:
                         break
-                    ze = rom_zone_event(y, br, v0, law, cf)
+                    lam_y = rom_rhs(y, br, v0, law, cf, k1)
+                    ze = rom_zone_event_at(y, lam_y, br, v0, law, cf)
                 step = hs - tau
-                rom_rhs(y, br, v0, law, cf, k1)
                 linear = rom_is_linear(br, law, cf)
                 if linear:
                     # exact propagation of the linear phase: exp(M h), cached for the full substep
