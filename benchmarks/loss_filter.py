@@ -4,8 +4,13 @@ The string's modes decay at beta k pi (eq. StringPDEDamp); a round trip of the d
 applies the two lines' FIR loss filters.  Prints, per harmonic k, the ratio of the delay
 model's decay rate to the modal one (1 = exact), at 48 kHz and at 4x that rate (the kernel
 is defined in time, so the rates must not depend on the step).
-Usage: PYTHONPATH=. python benchmarks/loss_filter.py
+Usage: PYTHONPATH=. python benchmarks/loss_filter.py [--grid]
+
+``--grid``: over the bow positions and dampings of issue 11 (xi 0.08 .. 0.4, beta 0.003 ..
+0.1; 220 Hz at 48 kHz), the largest |ratio - 1| over the harmonics k <= 10 and k <= 30, the
+worst k, and each line's largest gain over frequency (<= 1: passive).
 """
+import sys
 import math
 
 import numpy as np
@@ -13,26 +18,51 @@ import numpy as np
 from bowsynth import _kernels as K
 
 
-def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
-    om = math.sqrt(1 - beta ** 2)
-    dt = 2 * f0 / fs
+def fitted_lines(beta, xi, dt):
+    """The exact model's two loss filters for these controls: (taps, xi_)."""
     xf = np.zeros(K.XF_LEN)
     xi_ = np.zeros(K.XI_LEN, dtype=np.int64)
     mmax = int(math.ceil(K.T_CORE / dt)) + 3
     taps = np.zeros((K.T_ROWS, 2 * mmax + 1))
     ctrl = np.array([[0.1], [0.8], [xi], [dt], [beta], [0.5], [0.05]])
     K.exact_coefs(ctrl, 0, K.LAW_HYPERBOLIC, xf, xi_, taps, mmax, (1 << 20) - 1, np.zeros(K.W_SHAPE))
+    return taps, xi_
+
+
+def line_gain(taps, xi_, q, th):
+    return K.line_gain(taps, q, xi_[K.XI_MB + q], xi_[K.XI_NBOXB + q], th)
+
+
+def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
+    om = math.sqrt(1 - beta ** 2)
+    dt = 2 * f0 / fs
+    taps, xi_ = fitted_lines(beta, xi, dt)
     out = []
     for k in ks:
         th = k * math.pi * om * dt
-        H = 1.0
-        for q in (0, 1):
-            H *= K.line_gain(taps, q, xi_[K.XI_MB + q], xi_[K.XI_NBOXB + q], th)
+        H = line_gain(taps, xi_, 0, th) * line_gain(taps, xi_, 1, th)
         out.append((-math.log(abs(H))) / (2 * beta * k * math.pi / om))
     return ks, out
 
 
+def grid(f0=220.0, fs=48000.0):
+    dt = 2 * f0 / fs
+    print("beta   xi    max|ratio-1| k<=10  k<=30  worst k  max gain bridge, nut line")
+    for beta in (0.003, 0.01, 0.03, 0.1):
+        for xi in (0.08, 0.13, 0.2, 0.3, 0.4):
+            ks, r = ratios(beta, xi, f0, fs, ks=range(1, 31))
+            e = np.abs(np.array(r) - 1.0)
+            taps, xi_ = fitted_lines(beta, xi, dt)
+            g = [max(abs(line_gain(taps, xi_, q, th)) for th in np.linspace(0.0, math.pi, 4000))
+                 for q in (0, 1)]
+            print(f"{beta:<6g} {xi:<5g} {e[:10].max():17.3f} {e.max():6.3f} {int(np.argmax(e)) + 1:8d}"
+                  f"  {g[0]:.6f} {g[1]:.6f}")
+
+
 if __name__ == "__main__":
+    if "--grid" in sys.argv[1:]:
+        grid()
+        sys.exit(0)
     for fs in (48000.0, 192000.0):
         for beta in (0.0005, 0.01, 0.1):
             ks, r = ratios(beta, fs=fs)
