@@ -111,12 +111,13 @@ def tick_to_us(tick: int, segs: list, tpb: int) -> Fraction:
 def read_midi(path, fs: int = DEFAULT_FS) -> Score:
     """Read a Standard MIDI File onto the sample grid at ``fs`` (module docstring)."""
     import mido
+    from mido.midifiles.meta import KeySignatureError
     p = Path(path)
     if not p.is_file():
         raise InputFileError(f"{p}: MIDI file not found")
     try:
         mf = mido.MidiFile(str(p))
-    except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError) as e:
+    except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError, KeySignatureError) as e:
         why = str(e) or type(e).__name__
         if isinstance(e, EOFError):
             why = "the file ends inside a chunk (truncated)"

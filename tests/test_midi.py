@@ -121,6 +121,9 @@ def test_running_status_and_velocity_zero_note_off(tmp_path):
     (b"RIFF....WAVEfmt ", "MThd"),
     (b"MThd" + struct.pack(">Ihhh", 6, 1, 2, 480) + b"MTrk" + struct.pack(">I", 40) + bytes([0, 0x90, 60]), "truncated"),
     (b"MThd\x00\x00", "truncated"),
+    # a key signature of 7 sharps in mode 161 (found by benchmarks/fuzz.py, seed 2)
+    (b"MThd" + struct.pack(">Ihhh", 6, 0, 1, 480) + b"MTrk" + struct.pack(">I", 10)
+     + bytes([0, 0xFF, 0x59, 2, 7, 161, 0, 0xFF, 0x2F, 0]), "key"),
 ])
 def test_corrupt_or_truncated_file_one_line_exit_2_no_output(tmp_path, capsys, data, why):
     p = tmp_path / "bad.mid"
