@@ -18,10 +18,12 @@ def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
     dt = 2 * f0 / fs
     xf = np.zeros(K.XF_LEN)
     xi_ = np.zeros(K.XI_LEN, dtype=np.int64)
+    xi_[K.XI_GRANT] = -1                                   # fit at once (no fit table)
     mmax = int(math.ceil(K.T_CORE / dt)) + 3
     taps = np.zeros((K.T_ROWS, 2 * mmax + 1))
     ctrl = np.array([[0.1], [0.8], [xi], [dt], [beta], [0.5], [0.05]])
-    K.exact_coefs(ctrl, 0, K.LAW_HYPERBOLIC, xf, xi_, taps, mmax, (1 << 20) - 1, np.zeros(K.W_SHAPE))
+    K.exact_coefs(ctrl, 0, K.LAW_HYPERBOLIC, xf, xi_, taps, mmax, (1 << 20) - 1, np.zeros(K.W_SHAPE),
+                  np.zeros((0,) + taps.shape), np.zeros((0, 3)), np.zeros((0, K.N_FIT_INT), dtype=np.int64))
     out = []
     for k in ks:
         th = k * math.pi * om * dt

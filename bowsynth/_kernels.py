@@ -51,8 +51,9 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 
 # exact model: integer state slots
 (XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOXB, XI_NBOXN,
- XI_REACHB, XI_REACHN, XI_WORK, XI_LEN) = range(15)
+ XI_REACHB, XI_REACHN, XI_WORK, XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX, XI_LEN) = range(19)
 # (XI_WORK: operations spent in the loss filters' passivity grids, summed; see exact_tension)
+# (XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX: the fit table and the refit budget, see loss_update)
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
 # (XF_C: wave speed sqrt(T) of the Kirchhoff-Carrier string; XF_PB, XF_PN, XF_PO: its read positions)
@@ -752,13 +753,14 @@ def fit_round_trip(a, theta1, taps, xi_, work):
 
 
 @njit(cache=CACHE, _nrt=False)
-def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work):
+def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work, ftab, fkey, fint):
     """Derived coefficients of the exact model for the controls of sample n.
 
     d = mu arccos(beta) / (pi sqrt(1 - beta^2)) (theory.d_pm at Gamma = 0);
     delays 2 xi / w', 2 (1 - xi) / w' and xi / w' (bow -> bridge) in samples
     with w' = sqrt(1 - beta^2) the damped wave speed; the loss filters
-    (loss_filters) when loss_refit_needed.  Returns False when a delay is too short.
+    (loss_update: the fit table or loss_filters) when loss_refit_needed.  Returns False
+    when a delay is too short.
     """
     mu = ctrl[C_MU, n]
     xi = ctrl[C_XI, n]
@@ -767,24 +769,27 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work):
     r = ctrl[C_RATIO, n]
     vc = ctrl[C_VC, n]
     om = math.sqrt(1.0 - beta * beta)
-    d = mu * math.acos(beta) / (math.pi * om)
     db = 2.0 * xi / (om * dt)
     dn = 2.0 * (1.0 - xi) / (om * dt)
     do = xi / (om * dt)
-    xf[XF_D] = d
     xf[XF_DB] = db
     xf[XF_DN] = dn
     xf[XF_DO] = do
-    hs, gm = fr_fold(d, law, r, vc)
-    xf[XF_HSTAR] = hs
-    xf[XF_GMIN] = gm
+    if xi_[XI_N] == 0 or mu != xf[XF_PREV + C_MU] or beta != xf[XF_PREV + C_BETA] \
+            or r != xf[XF_PREV + C_RATIO] or vc != xf[XF_PREV + C_VC]:
+        # the gap and the friction folds (the same numbers again when only xi or dt moved)
+        d = mu * math.acos(beta) / (math.pi * om)
+        xf[XF_D] = d
+        hs, gm = fr_fold(d, law, r, vc)
+        xf[XF_HSTAR] = hs
+        xf[XF_GMIN] = gm
     if min(math.floor(db), math.floor(dn), math.floor(do)) < 4.0:
         return False
-    if loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do) != 0:
-        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
-        xf[XF_LBETA] = beta
-        xf[XF_LXI] = xi
-        xf[XF_LDT] = dt
+    why = loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do)
+    if why != 0:
+        loss_update(why, beta, om, dt, xi, db, dn, do, mmax, taps, xf, xi_, work, ftab, fkey, fint)
+    else:
+        xi_[XI_PEND] = 0
     recon = RECON_PPM
     if beta == 0.0 and abs(db - round(db)) < 1e-9 and abs(dn - round(dn)) < 1e-9 \
             and abs(do - round(do)) < 1e-9:
@@ -800,29 +805,188 @@ def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
     The filters depend on beta, xi and dt only through smooth path lengths,
     so a vibrato or a slow bow-position change refits them when one of beta,
     xi, 1 - xi or dt has moved by LOSS_REFIT (relative) since the last fit,
-    not every sample (a refit costs 50 us, or ms when the passivity check
-    needs its grid; the kernels then differ by up to 1 % of their width, the
-    loss per round trip by 1 % of itself; delays, d and the friction folds
-    are exact every sample).  A
-    delay that became too short for the current kernel's look-ahead, or a
-    change to or from beta = 0, always refits.  Returns 0 (no refit), 1 (the controls
-    moved) or 2 (a delay became too short for the current kernel).
+    not every sample (a refit costs 0.1-0.3 ms with the passivity grid; the
+    kernels then differ by up to 1 % of their width, the loss per round trip
+    by 1 % of itself; delays, d and the friction folds are exact every
+    sample).  Returns 0 (no refit), 1 (the controls moved: a refit may wait while
+    the current filters still fit the delays, see loss_update), 2 (a delay became too
+    short for the current kernel's look-ahead) or 3 (no filters yet, or a change to or
+    from beta = 0): 2 and 3 are refitted before the step.
     """
     lb = xf[XF_LBETA]
-    lx = xf[XF_LXI]
     ld = xf[XF_LDT]
     if ld == 0.0 or (beta == 0.0) != (lb == 0.0):
+        return 3
+    if not fit_within(lb, xf[XF_LXI], ld, beta, xi, dt):
         return 1
-    if abs(beta - lb) > LOSS_REFIT * lb or abs(dt - ld) > LOSS_REFIT * ld \
-            or abs(xi - lx) > LOSS_REFIT * min(lx, 1.0 - lx):
-        return 1
+    if not filters_fit(xi_, db, dn, do):
+        return 2
+    return 0
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def filters_fit(xi_, db, dn, do):
+    """Whether the voice's current loss filters fit the delays (filter_fits, each line)."""
     for q in range(3):
         delay = db if q == 0 else (dn if q == 1 else do)
-        if xi_[XI_MB + q] > math.floor(delay) - 4.0:
-            return 2
-        if q < 2 and xi_[XI_NBOXB + q] > 0 and xi_[XI_REACHB + q] > math.floor(delay) - 5.0:
-            return 2
-    return 0
+        if not filter_fits(xi_[XI_MB + q], xi_[XI_NBOXB + q] if q < 2 else 0,
+                           xi_[XI_REACHB + q] if q < 2 else 0, delay):
+            return False
+    return True
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def fit_within(lb, lx, ld, beta, xi, dt, tol=LOSS_REFIT):
+    """Whether a fit made at (lb, lx, ld) serves (beta, xi, dt): each within ``tol``
+    (relative; xi relative to min(xi, 1 - xi)) and beta = 0 for both or neither."""
+    if (beta == 0.0) != (lb == 0.0):
+        return False
+    return not (abs(beta - lb) > tol * lb or abs(dt - ld) > tol * ld
+                or abs(xi - lx) > tol * min(lx, 1.0 - lx))
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def filter_fits(m, nbox, reach, delay):
+    """Whether a line filter (m core taps a side, nbox boxes reaching ``reach``) fits a
+    delay: its look-ahead must stay behind the newest written cell."""
+    if m > math.floor(delay) - 4.0:
+        return False
+    return not (nbox > 0 and reach > math.floor(delay) - 5.0)
+
+
+#: a bank voice whose filters cannot serve the step takes a table entry this far off
+#: (relative, as LOSS_REFIT) until its fresh fit is granted
+FIT_FALLBACK = 4.0 * LOSS_REFIT
+#: fint columns of a fit-table entry: the filters' integer state (xi_ slots)
+FIT_INT = (XI_MB, XI_MN, XI_MO, XI_NBOXB, XI_NBOXN, XI_REACHB, XI_REACHN)
+N_FIT_INT = 7
+
+
+@njit(cache=CACHE, _nrt=False)
+def fit_copy(taps, xi_, tab, tint, to_table):
+    """Copy the loss filters' used taps (core rows to 2 m + 1, box rows to nbox) and
+    integer state between a voice (taps, xi_) and a fit-table entry (tab = ftab[e],
+    tint = fint[e]): into the entry when ``to_table``, else out of it."""
+    for k in range(N_FIT_INT):
+        if to_table:
+            tint[k] = xi_[FIT_INT[k]]
+        else:
+            xi_[FIT_INT[k]] = tint[k]
+    for q in range(3):
+        for j in range(2 * tint[q] + 1):
+            if to_table:
+                tab[q, j] = taps[q, j]
+            else:
+                taps[q, j] = tab[q, j]
+    for q in range(2):
+        for b in range(tint[3 + q]):
+            for row in (T_BOXR + 2 * q, T_BOXH + 2 * q):
+                if to_table:
+                    tab[row, b] = taps[row, b]
+                else:
+                    taps[row, b] = tab[row, b]
+
+
+@njit(cache=CACHE, _nrt=False)
+def fit_lookup(xf, xi_, beta, xi, dt, db, dn, do, taps, ftab, fkey, fint, tol):
+    """Load the nearest fit-table entry that serves these controls within ``tol``
+    (fit_within, and each line's filter fits its delay, filter_fits); returns
+    whether one did.
+
+    Every entry was made by loss_filters for its own (beta, xi, dt), so it carries
+    that fit's guarantees: each line passive, DC gain exactly 1.  The distance is
+    the largest of the three relative offsets."""
+    best = -1
+    bd = 2.0
+    for e in range(fkey.shape[0]):
+        ld = fkey[e, 2]
+        if ld == 0.0 or abs(dt - ld) > tol * ld:
+            continue
+        lb = fkey[e, 0]
+        lx = fkey[e, 1]
+        if not fit_within(lb, lx, ld, beta, xi, dt, tol):
+            continue
+        ok = True
+        for q in range(3):
+            delay = db if q == 0 else (dn if q == 1 else do)
+            if not filter_fits(fint[e, q], fint[e, 3 + q] if q < 2 else 0,
+                               fint[e, 5 + q] if q < 2 else 0, delay):
+                ok = False
+        if not ok:
+            continue
+        dist = max(abs(dt - ld) / ld, abs(xi - lx) / min(lx, 1.0 - lx),
+                   abs(beta - lb) / lb if lb > 0.0 else 0.0)
+        if dist < bd:
+            bd = dist
+            best = e
+    if best < 0:
+        return False
+    fit_copy(taps, xi_, ftab[best], fint[best], False)
+    xf[XF_LBETA] = fkey[best, 0]
+    xf[XF_LXI] = fkey[best, 1]
+    xf[XF_LDT] = fkey[best, 2]
+    return True
+
+
+@njit(cache=CACHE, _nrt=False)
+def fit_store(taps, xi_, beta, xi, dt, ftab, fkey, fint):
+    """Keep the voice's current fit (made at beta, xi, dt) in the table's next free or
+    oldest replaceable slot (slots below xi_[XI_FFIX] are the fixed, pre-fitted ones)."""
+    ns = fkey.shape[0]
+    first = xi_[XI_FFIX]
+    if ns <= first:
+        return
+    e = xi_[XI_FNEXT]
+    if e < first or e >= ns:
+        e = first
+    fit_copy(taps, xi_, ftab[e], fint[e], True)
+    fkey[e, 0] = beta
+    fkey[e, 1] = xi
+    fkey[e, 2] = dt
+    xi_[XI_FNEXT] = e + 1 if e + 1 < ns else first
+
+
+@njit(cache=CACHE, _nrt=False)
+def loss_update(why, beta, om, dt, xi, db, dn, do, mmax, taps, xf, xi_, work, ftab, fkey, fint):
+    """The loss filters for new controls (why = loss_refit_needed(...) != 0): from the
+    fit table when an entry serves them, else a fresh fit when one is allowed.
+
+    An entry within LOSS_REFIT that fits the delays (fit_lookup) is loaded, a copy of
+    ~50 numbers.  Otherwise a fresh fit (loss_filters, 0.1-0.3 ms) needs a grant:
+    xi_[XI_GRANT] < 0 is unlimited (a lone Voice: refit at once, as before the table
+    existed), 1 is one fit (given per window by exact_process_bank's budget), 0 none.
+    Without a grant a voice whose filters only drifted out of tolerance (why = 1)
+    keeps them (they lag the controls), and one whose filters cannot serve the step
+    (why = 2, 3) takes the nearest entry within FIT_FALLBACK that does; either is then
+    pending (XI_PEND = 1) and looks again, or fits, when the bank allows (XI_PEND = 2,
+    once per window; exact_process then re-evaluates even under constant controls).
+    Only a voice with no usable entry at all is fitted at once.  Returns True when a
+    fresh fit was made (it is stored in the table, fit_store).
+    """
+    budget = xi_[XI_GRANT] == 0
+    wait = why == 1 and budget and filters_fit(xi_, db, dn, do)
+    if wait and xi_[XI_PEND] == 1:
+        return False                        # waiting for a grant: keep the lagging filters
+    if fkey.shape[0] > 0:
+        if fit_lookup(xf, xi_, beta, xi, dt, db, dn, do, taps, ftab, fkey, fint, LOSS_REFIT):
+            xi_[XI_PEND] = 0
+            return False
+        if budget and not wait and fit_lookup(xf, xi_, beta, xi, dt, db, dn, do, taps, ftab, fkey,
+                                              fint, FIT_FALLBACK):
+            xi_[XI_PEND] = 1                # a usable entry within FIT_FALLBACK until a grant
+            return False
+    if wait:
+        xi_[XI_PEND] = 1
+        return False
+    loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
+    xf[XF_LBETA] = beta
+    xf[XF_LXI] = xi
+    xf[XF_LDT] = dt
+    if why == 1 and xi_[XI_GRANT] > 0:
+        xi_[XI_GRANT] = 0
+    xi_[XI_PEND] = 0
+    fit_store(taps, xi_, beta, xi, dt, ftab, fkey, fint)
+    return True
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -867,6 +1031,29 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
         truncated_loss(beta, om, dt, dn, mmax, theta1, taps, 1, xi_)
         xi_[XI_REACHB] = xi_[XI_MB]
         xi_[XI_REACHN] = xi_[XI_MN]
+
+
+@njit(cache=CACHE, _nrt=False)
+def fit_table_fill(keys, mmax, taps, xi_, work, ftab, fkey, fint):
+    """Pre-fit the first len(keys) entries of a fit table: keys[e] = (beta, xi, dt),
+    fitted by loss_filters as exact_coefs would (same delays, bit for bit); ``taps``,
+    ``xi_`` and ``work`` are scratch.  Entries whose delays are too short stay empty."""
+    for e in range(keys.shape[0]):
+        beta = keys[e, 0]
+        xi = keys[e, 1]
+        dt = keys[e, 2]
+        om = math.sqrt(1.0 - beta * beta)
+        db = 2.0 * xi / (om * dt)
+        dn = 2.0 * (1.0 - xi) / (om * dt)
+        do = xi / (om * dt)
+        fkey[e, 2] = 0.0
+        if min(math.floor(db), math.floor(dn), math.floor(do)) < 4.0:
+            continue
+        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
+        fit_copy(taps, xi_, ftab[e], fint[e], True)
+        fkey[e, 0] = beta
+        fkey[e, 1] = xi
+        fkey[e, 2] = dt
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
@@ -1141,7 +1328,7 @@ def tension_pump(buf, mask, n, db, dn, e):
 
 
 @njit(cache=CACHE, _nrt=False)
-def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work):
+def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work, ftab, fkey, fint):
     """The Kirchhoff-Carrier string of section 5 in the delay model, for step n.
 
     Uniform tension T = 1 + (Gamma/2) int_0^1 u_x^2 dx (eqs. NLS-u-undamp,
@@ -1203,11 +1390,8 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
     why = loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do)
     if why != 0:
         spent = xi_[XI_WORK]
-        loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work)
-        xf[XF_LBETA] = beta
-        xf[XF_LXI] = xi
-        xf[XF_LDT] = dt
-        if why == 2:
+        fresh = loss_update(why, beta, om, dt, xi, db, dn, do, mmax, taps, xf, xi_, work, ftab, fkey, fint)
+        if why == 2 and fresh:
             cost = xi_[XI_WORK] - spent + N_FIT * (xi_[XI_MB] + xi_[XI_MN] + 2 * MAX_BOXES + 2)
             xf[XF_DEBT] += cost / REFIT_UNIT
             if xf[XF_DEBT] > REFIT_DEBT_MAX:
@@ -1228,9 +1412,10 @@ def end_step(buf, xf, xi_, n, mask, out_b, out_n, t_next):
 
 
 @njit(cache=CACHE, _nrt=False, error_model="numpy")
-def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, ev_t, ev_k, ev_lb,
-                  ev_la, mmax, bridge, gamma_):
-    """Run the exact delay model for ``nsamp`` samples (one block).
+def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, ev_t, ev_k,
+                  ev_lb, ev_la, ne0, mmax, bridge, gamma_, ftab, fkey, fint):
+    """Run the exact delay model for the samples s_begin .. nsamp - 1 of a block (columns
+    of ``ctrl`` and ``out``; the events are appended after the first ``ne0``).
 
     The two delay lines hold cell averages of the waves leaving the bow
     towards the bridge and the nut (a finite-volume representation: a jump
@@ -1248,7 +1433,8 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
 
     ``bridge``: compute the bridge-force output (the wave arriving at the
     bridge, T u_x(0) = 2 c x its velocity) or leave it 0.  ``gamma_`` > 0:
-    the Kirchhoff-Carrier string (exact_tension, every step).
+    the Kirchhoff-Carrier string (exact_tension, every step).  ``ftab, fkey, fint``:
+    the voice's fit table (loss_update; zero entries: none).
 
     Returns the number of events recorded, or a failure code: ERR_SHORT_DELAY,
     ERR_EVENTS (event-buffer overflow), ERR_NONFINITE, ERR_TENSION, ERR_WORK
@@ -1256,21 +1442,25 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
     """
     mask = buf.shape[1] - 1
     cap = ev_t.shape[0]
-    ne = 0
+    ne = ne0
     bps = work[W_BPS, :16]
-    for s in range(nsamp):
+    for s in range(s_begin, nsamp):
         n = xi_[XI_N]
-        changed = n == 0 or controls_changed(ctrl, s, xf, XF_PREV)
+        changed = n == 0 or xi_[XI_PEND] == 2 or controls_changed(ctrl, s, xf, XF_PREV)
         if changed:
-            if not exact_coefs(ctrl, s, law, xf, xi_, taps, mmax, mask, work):
+            if not exact_coefs(ctrl, s, law, xf, xi_, taps, mmax, mask, work, ftab, fkey, fint):
                 return ERR_SHORT_DELAY
             for k in range(N_CTRL):
                 xf[XF_PREV + k] = ctrl[k, s]
-            for q in range(3):
-                cidx[q] = -(1 << 60)
+            # the bridge-output line's cached cells are read again (bridge_value fills its
+            # second cell before the filtered cell it needs is computed: not a pure function
+            # of the line, so this reset is part of the output); the bow lines' caches
+            # depend on their filtered cells only, which never change once computed
+            cidx[2] = -(1 << 60)
         cfac = 1.0
         if gamma_ > 0.0:
-            code = exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work)
+            code = exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work,
+                                 ftab, fkey, fint)
             if code != 0:
                 return code
             cfac = xf[XF_C]
@@ -1461,29 +1651,71 @@ def exact_process(ctrl, nsamp, law, buf, taps, xf, xi_, cells, cidx, work, out, 
 
 @njit(cache=CACHE, _nrt=False)
 def exact_process_bank(ctrl, nsamp, active, law, buf, taps, xf, xi_, cells, cidx, work, out,
-                       ev_t, ev_k, ev_lb, ev_la, mmax, bridge, gamma_, ne):
+                       ev_t, ev_k, ev_lb, ev_la, mmax, bridge, gamma_, ne, ftab, fkey, fint,
+                       sched, window, grants, begin):
     """One block of every active voice of a bank (structure of arrays, axis 0 = voice).
 
-    Voice v runs ``exact_process`` on its own slices, so its output is the
-    output of a single voice with the same state, bit for bit.  ``ne[v]``
-    receives its event count or failure code (ERR_*); a non-finite output
+    Voice v runs ``exact_process`` on its own slices with its own fit table
+    (``ftab[v], fkey[v], fint[v]``), from sample ``begin[v]`` of the block on (a
+    voice that starts inside the block; its columns before that are not touched).  The refit budget: the bank's clock
+    (``sched[0]``, samples since the bank started) is cut into windows of
+    ``window`` samples; at the start of each window every pending voice (one
+    whose filters drifted out of tolerance and that found no table entry) may
+    look the table up once more, and the first ``grants`` of them in round-robin
+    order (from ``sched[1]``) may make one fresh fit (loss_update).  The block is
+    processed window by window, all voices up to a window boundary before the
+    grants of the next window, so the output depends neither on the block sizes
+    nor on the order of the voices.  ``grants`` < 0: no budget (every voice
+    refits at once, as a lone Voice).
+
+    ``ne[v]`` receives its event count or failure code (ERR_*); a non-finite output
     sample gives ERR_NONFINITE.  Inactive voices are left untouched (their output rows too).
     Returns the number of voices that failed.
     """
-    failed = 0
-    for v in range(buf.shape[0]):
-        if not active[v]:
-            continue
-        k = exact_process(ctrl[v], nsamp, law[v], buf[v], taps[v], xf[v], xi_[v], cells[v],
-                          cidx[v], work[v], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v],
-                          mmax[v], bridge[v], gamma_[v])
-        if k >= 0:
+    nv = buf.shape[0]
+    for v in range(nv):
+        ne[v] = 0
+        if grants < 0:
+            xi_[v, XI_GRANT] = -1
+        if active[v]:
             for r in range(3):
-                for s in range(nsamp):
-                    if not math.isfinite(out[v, r, s]):
-                        k = ERR_NONFINITE
-        ne[v] = k
-        if k < 0:
+                for s in range(min(begin[v], nsamp)):
+                    out[v, r, s] = 0.0
+    s0 = 0
+    while s0 < nsamp:
+        clock = sched[0] + s0
+        if grants >= 0 and clock % window == 0:
+            for v in range(nv):
+                xi_[v, XI_GRANT] = 0
+            given = 0
+            start = sched[1]
+            for i in range(nv):
+                v = (start + i) % nv
+                if xi_[v, XI_PEND] != 0 and active[v]:
+                    xi_[v, XI_PEND] = 2
+                    if given < grants:
+                        xi_[v, XI_GRANT] = 1
+                        given += 1
+                        sched[1] = (v + 1) % nv
+        s1 = min(nsamp, s0 + window - clock % window) if grants >= 0 else nsamp
+        for v in range(nv):
+            if not active[v] or ne[v] < 0 or begin[v] >= s1:
+                continue
+            sb = max(s0, begin[v])
+            k = exact_process(ctrl[v], sb, s1, law[v], buf[v], taps[v], xf[v], xi_[v], cells[v],
+                              cidx[v], work[v], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v], ne[v],
+                              mmax[v], bridge[v], gamma_[v], ftab[v], fkey[v], fint[v])
+            if k >= 0:
+                for r in range(3):
+                    for s in range(sb, s1):
+                        if not math.isfinite(out[v, r, s]):
+                            k = ERR_NONFINITE
+            ne[v] = k
+        s0 = s1
+    sched[0] += nsamp
+    failed = 0
+    for v in range(nv):
+        if active[v] and ne[v] < 0:
             failed += 1
     return failed
 
@@ -2206,12 +2438,12 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
 
 
 @njit(cache=CACHE, _nrt=False)
-def control_bounds(ctrl, n, lo, hi):
-    """Row-wise minimum and maximum of ctrl[:, :n] (both NaN where a row holds a NaN)."""
+def control_bounds(ctrl, i0, n, lo, hi):
+    """Row-wise minimum and maximum of ctrl[:, i0:n] (both NaN where a row holds a NaN)."""
     for k in range(ctrl.shape[0]):
         a = math.inf
         b = -math.inf
-        for i in range(n):
+        for i in range(i0, n):
             x = ctrl[k, i]
             if x != x:
                 a = x
@@ -2224,8 +2456,8 @@ def control_bounds(ctrl, n, lo, hi):
 
 
 @njit(cache=CACHE, _nrt=False)
-def controls_check(ctrl, n, active, law, ranges, longest, lo, hi):
-    """Validate the control blocks ctrl[v, :, :n] of the active voices in one pass.
+def controls_check(ctrl, n, active, law, ranges, longest, lo, hi, begin):
+    """Validate the control blocks ctrl[v, :, begin[v]:n] of the active voices in one pass.
 
     ``ranges[row]`` = (a, b, a_open, b_open): every value of the row must lie in
     that interval (NaN never does); the friction rows are skipped for Coulomb
@@ -2235,9 +2467,9 @@ def controls_check(ctrl, n, active, law, ranges, longest, lo, hi):
     the first violation (row N_CTRL: the delay lines are too short).
     """
     for v in range(ctrl.shape[0]):
-        if not active[v]:
+        if not active[v] or begin[v] >= n:
             continue
-        control_bounds(ctrl[v], n, lo[v], hi[v])
+        control_bounds(ctrl[v], begin[v], n, lo[v], hi[v])
         for row in range(ctrl.shape[1]):
             if (row == C_RATIO or row == C_VC) and law[v] == LAW_COULOMB:
                 continue

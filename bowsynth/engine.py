@@ -49,6 +49,15 @@ for _name, _row in CONTROL_ROWS.items():
 _KINDS = np.asarray(EVENT_KINDS)
 
 
+def line_sizes(longest: float, beta: float) -> tuple[int, int]:
+    """(mmax, ring length) of an exact voice whose lines hold delays up to ``longest``
+    samples: loss-kernel cores span T_CORE in time (the smallest step has the longest
+    delay), the ring a power of 2 holding the delay and the kernels' reach."""
+    om = math.sqrt(1.0 - beta ** 2)
+    mmax = max(64, int(math.ceil(K.T_CORE * om * longest / 2.0)) + 3)
+    return mmax, 1 << max(6, int(math.ceil(math.log2(longest + 2 * mmax + 16))))
+
+
 def friction_spec(spec: Any) -> tuple[int, float, float]:
     """Parse a friction spec into the kernels' (law id, ratio, vc).
 
@@ -134,15 +143,18 @@ class Voice:
                 longest = number(max_delay, "max_delay", 4.0, MAX_LINE, what="samples")
             #: the longest delay (samples) the lines hold: a control dt or beta needing more is refused
             self.longest = float(longest)
-            # loss-kernel cores span T_CORE in time; the smallest step has the longest delay
-            self.mmax = max(64, int(math.ceil(K.T_CORE * om * longest / 2.0)) + 3)
-            size = 1 << max(6, int(math.ceil(math.log2(longest + 2 * self.mmax + 16))))
+            self.mmax, size = line_sizes(longest, p.beta)
             self.buf = np.zeros((K.L_ROWS, size))
             self.taps = np.zeros((K.T_ROWS, 2 * self.mmax + 1))
             self.xf = np.zeros(K.XF_LEN)
             self.xi = np.zeros(K.XI_LEN, dtype=np.int64)
             self.xi[K.XI_BRANCH] = K.BRANCH_FREE
             self.xi[K.XI_KB:K.XI_KO + 1] = -1
+            self.xi[K.XI_GRANT] = -1                       # refit at once (no budget)
+            # the fit table (VoiceBank): none for a lone voice
+            self.ftab = np.zeros((0, K.T_ROWS, self.taps.shape[1]))
+            self.fkey = np.zeros((0, 3))
+            self.fint = np.zeros((0, K.N_FIT_INT), dtype=np.int64)
             self.cells = np.zeros((6, 10))                 # cached cell reconstructions
             self.work = np.zeros(K.W_SHAPE)                # scratch (loss fit, breakpoints)
             self.cidx = np.full(3, -(1 << 60), dtype=np.int64)
@@ -163,7 +175,7 @@ class Voice:
             self.work = np.zeros(K.rom_work_shape(harmonics))   # scratch
         self._nbuf = -1               # length of the reused output and event buffers (_advance)
         self._state_names = [k for k in ("buf", "taps", "cells", "cidx", "y", "cf", "zm", "phi", "lin", "lin_h",
-                                           "xf", "xi")
+                                           "xf", "xi", "ftab", "fkey", "fint")
                              if hasattr(self, k)]
 
     # -- state ---------------------------------------------------------------
@@ -240,9 +252,10 @@ class Voice:
         out = self._out
         ev_t, ev_k, ev_lb, ev_la = self._ev
         if self.model == "exact":
-            ne = K.exact_process(ctrl, n, self.law, self.buf, self.taps, self.xf, self.xi,
-                                 self.cells, self.cidx, self.work, out, ev_t, ev_k, ev_lb, ev_la, self.mmax,
-                                 self.bridge_output, self.params.Gamma)
+            ne = K.exact_process(ctrl, 0, n, self.law, self.buf, self.taps, self.xf, self.xi,
+                                 self.cells, self.cidx, self.work, out, ev_t, ev_k, ev_lb, ev_la, 0,
+                                 self.mmax, self.bridge_output, self.params.Gamma, self.ftab, self.fkey,
+                                 self.fint)
         else:
             ne = K.rom_process(ctrl, n, self.law, self.params.Gamma, self.params.eps, self.substeps,
                                self.y, self.xf, self.xi, self.cf, self.zm, self.phi, self.lin,
@@ -266,7 +279,7 @@ class Voice:
         lo = np.empty((1, K.N_CTRL))
         hi = np.empty((1, K.N_CTRL))
         bad = K.controls_check(ctrl[None], n, _ONE, np.array([self.law]), _RANGE_TABLE,
-                               np.array([getattr(self, "longest", math.inf)]), lo, hi)
+                               np.array([getattr(self, "longest", math.inf)]), lo, hi, _ZERO)
         if bad >= 0:
             _control_error(bad % (K.N_CTRL + 1), lo[0], hi[0], getattr(self, "longest", math.inf), self.dt)
 
@@ -300,14 +313,34 @@ class Voice:
         raise InstabilityError(f"the state became non-finite in the {where} ({names})")
 
 
+#: a VoiceBank's default pre-fitted loss filters: each voice's step at these offsets
+#: (cents) from its nominal pitch, 1.8 refit tolerances apart, so that every pitch
+#: within +-87 cents (a 20-cent vibrato, a small bend) is served by the table
+PREFIT_CENTS = tuple(k * 1.8 * 1200.0 * math.log2(1.0 + K.LOSS_REFIT) for k in (-2, -1, 0, 1, 2))
+
+
 class VoiceBank:
     """Many ``exact`` voices advanced by one kernel call per block.
 
     The state lives in structure-of-arrays form (axis 0 = voice); each
     ``bank.voices[v]`` is an ordinary :class:`Voice` whose arrays are views
-    into the bank, so ``get_state`` / ``set_state`` work per voice and a
-    voice's output is bit-identical to a lone :class:`Voice` with the same
-    parameters and controls.  Voices may differ in every parameter and step.
+    into the bank, so ``get_state`` / ``set_state`` work per voice.  Voices may
+    differ in every parameter and step.
+
+    Loss filters off the audio path (docs/engine.md, "Many voices"): each voice
+    has a *fit table* of loss filters, each fitted by the engine's own fit for
+    its (beta, xi, dt) (passive, DC gain 1).  When a voice's controls move more
+    than the refit tolerance (1 %) from its current filters it loads the nearest
+    entry within tolerance (a copy of ~50 numbers, not a 0.1-0.3 ms fit); only
+    when none serves does it need a fresh fit, and those are budgeted: at most
+    ``refits`` per ``window`` samples of the bank's clock over all voices, in
+    round-robin order, while a waiting voice keeps its filters (they lag the
+    controls; a delay too short for them, or a voice's first fit, is fitted at
+    once).  Fresh fits are kept in ``fit_slots`` replaceable slots per voice.
+    The table is pre-fitted at construction for ``prefit`` (cents from each
+    voice's step at its own beta and xi; ``prefit_keys`` adds rows (beta, xi, dt)
+    per voice).  ``refits=None, fit_slots=0, prefit=()``: no table and no budget,
+    every voice bit-identical to a lone :class:`Voice`.
 
     Parameters
     ----------
@@ -315,22 +348,45 @@ class VoiceBank:
         One entry per voice.
     dt : float or sequence of float
         Dimensionless step of each voice (2 f0 / fs).
-    max_delay : float, optional
-        Longest delay (samples) any voice must hold (as in :class:`Voice`).
+    max_delay : float or sequence of float, optional
+        Longest delay (samples) each voice must hold (as in :class:`Voice`).
     bridge_output : bool
+    fit_slots, prefit, prefit_keys, refits, window : the fit table and the refit budget.
+    ring : int
+        Smallest ring-buffer length of the voices (the bank pads every voice's lines to
+        the longest; :meth:`extend` needs voices that fit it).
     """
 
-    def __init__(self, params, *, dt, max_delay: float | None = None, bridge_output: bool = True):
+    def __init__(self, params, *, dt, max_delay: float | None = None, bridge_output: bool = True,
+                 fit_slots: int = 8, prefit=PREFIT_CENTS, prefit_keys=None, refits: int | None = 2,
+                 window: int = 256, ring: int = 0):
         params = list(params)
         if not params:
             raise ParameterError("a VoiceBank needs at least one voice")
         dts = [dt] * len(params) if isinstance(dt, (int, float)) else list(dt)
         if len(dts) != len(params):
             raise ParameterError(f"dt has {len(dts)} entries for {len(params)} voices")
-        voices = [Voice("exact", p, dt=d, max_delay=max_delay, bridge_output=bridge_output)
-                  for p, d in zip(params, dts)]
+        fit_slots = integer(fit_slots, "fit_slots", 0, 4096)
+        self.window = integer(window, "window", 1, MAX_BLOCK)
+        self.refits = -1 if refits is None else integer(refits, "refits", 0, 1 << 20)
+        mds = [max_delay] * len(params) if max_delay is None or isinstance(max_delay, (int, float)) \
+            else list(max_delay)
+        if len(mds) != len(params):
+            raise ParameterError(f"max_delay has {len(mds)} entries for {len(params)} voices")
+        voices = [Voice("exact", p, dt=d, max_delay=md, bridge_output=bridge_output)
+                  for p, d, md in zip(params, dts, mds)]
         nv = len(voices)
-        size = max(v.buf.shape[1] for v in voices)
+        keys = []
+        for i, v in enumerate(voices):
+            k = [(v.params.beta, v.params.xi, v.dt * 2.0 ** (c / 1200.0)) for c in prefit]
+            if prefit_keys is not None and prefit_keys[i] is not None:
+                k += [tuple(map(float, r)) for r in np.asarray(prefit_keys[i], dtype=float).reshape(-1, 3)]
+            keys.append(np.array(k, dtype=float).reshape(-1, 3))
+        nfix = max(len(k) for k in keys)
+        slots = nfix + fit_slots
+        self._config = dict(bridge_output=bridge_output, fit_slots=fit_slots, prefit=prefit,
+                            refits=refits, window=window)
+        size = max([v.buf.shape[1] for v in voices] + [int(ring)])
         cols = max(v.taps.shape[1] for v in voices)
         self.buf = np.zeros((nv, K.L_ROWS, size))
         self.taps = np.zeros((nv, K.T_ROWS, cols))
@@ -339,14 +395,24 @@ class VoiceBank:
         self.cells = np.zeros((nv, 6, 10))
         self.work = np.zeros((nv,) + K.W_SHAPE)
         self.cidx = np.zeros((nv, 3), dtype=np.int64)
+        self.ftab = np.zeros((nv, slots, K.T_ROWS, cols))
+        self.fkey = np.zeros((nv, slots, 3))
+        self.fint = np.zeros((nv, slots, K.N_FIT_INT), dtype=np.int64)
         for i, v in enumerate(voices):
+            if len(keys[i]):                   # pre-fit on scratch copies of the voice's arrays
+                K.fit_table_fill(keys[i], v.mmax, v.taps.copy(), v.xi.copy(), v.work.copy(),
+                                 self.ftab[i], self.fkey[i], self.fint[i])
+            v.xi[K.XI_GRANT] = -1 if self.refits < 0 else 0
+            v.xi[K.XI_FFIX] = nfix
+            v.xi[K.XI_FNEXT] = nfix
             for k in ("buf", "taps"):
                 a = getattr(v, k)
                 view = getattr(self, k)[i]
                 view[:, :a.shape[1]] = a
                 setattr(v, k, view)
-            for k in ("xf", "xi", "cells", "work", "cidx"):
-                getattr(self, k)[i] = getattr(v, k)
+            for k in ("xf", "xi", "cells", "work", "cidx", "ftab", "fkey", "fint"):
+                if k not in ("ftab", "fkey", "fint"):
+                    getattr(self, k)[i] = getattr(v, k)
                 setattr(v, k, getattr(self, k)[i])
         self.voices = voices
         self.law = np.array([v.law for v in voices], dtype=np.int64)
@@ -355,10 +421,42 @@ class VoiceBank:
         self.gamma = np.array([v.params.Gamma for v in voices])
         self.ne = np.zeros(nv, dtype=np.int64)
         self.longest = np.array([v.longest for v in voices])
+        #: the refit budget's clock (samples since the bank started) and round-robin start
+        self.sched = np.zeros(2, dtype=np.int64)
         self._lo = np.empty((nv, K.N_CTRL))
         self._hi = np.empty((nv, K.N_CTRL))
+        self._begin0 = np.zeros(nv, dtype=np.int64)
         self._n = 0
         self._alloc(256)
+
+    _ARRAYS = ("buf", "taps", "xf", "xi", "cells", "work", "cidx", "ftab", "fkey", "fint")
+    _PER_VOICE = ("law", "mmax", "bridge", "gamma", "ne", "longest", "_lo", "_hi", "_begin0")
+
+    def extend(self, params, *, dt, max_delay=None, prefit_keys=None) -> range:
+        """Add voices (built with this bank's settings; their lines must fit its ring
+        length); returns their indices.  The existing voices' states are kept bit for bit."""
+        new = VoiceBank(params, dt=dt, max_delay=max_delay, prefit_keys=prefit_keys,
+                        ring=self.buf.shape[2], **self._config)
+        if new.buf.shape[2] != self.buf.shape[2]:
+            raise ParameterError(f"new voices need lines of {new.buf.shape[2]} samples; this bank's "
+                                 f"ring holds {self.buf.shape[2]}")
+        first = len(self.voices)
+        for k in self._ARRAYS:
+            a, b = getattr(self, k), getattr(new, k)
+            shape = tuple(max(x, y) for x, y in zip(a.shape[1:], b.shape[1:]))
+            c = np.zeros((a.shape[0] + b.shape[0],) + shape, dtype=a.dtype)
+            c[(slice(0, a.shape[0]),) + tuple(slice(0, x) for x in a.shape[1:])] = a
+            c[(slice(a.shape[0], None),) + tuple(slice(0, x) for x in b.shape[1:])] = b
+            setattr(self, k, c)
+        for k in self._PER_VOICE:
+            setattr(self, k, np.concatenate([getattr(self, k), getattr(new, k)]))
+        self.voices = self.voices + new.voices
+        for i, v in enumerate(self.voices):
+            for k in self._ARRAYS:
+                setattr(v, k, getattr(self, k)[i])
+        self._n = 0
+        self._alloc(256)
+        return range(first, len(self.voices))
 
     def __len__(self) -> int:
         return len(self.voices)
@@ -376,13 +474,16 @@ class VoiceBank:
         """Control rows (voices, N_CTRL, n) holding each voice's parameters."""
         return np.stack([v.constant_controls(n) for v in self.voices])
 
-    def process(self, n: int, controls: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+    def process(self, n: int, controls: np.ndarray, active: np.ndarray | None = None,
+                begin: np.ndarray | None = None) -> np.ndarray:
         """Advance the active voices n samples; return the outputs (voices, 3, n).
 
         ``controls``: float array (voices, N_CTRL, n).  ``active``: boolean
         mask (None: all); inactive voices keep their state and output 0.
-        The returned array is reused by the next call; the events of voice v
-        are :meth:`events` (v).
+        ``begin``: per voice, the first sample of the block it plays (a voice
+        starting inside the block: its earlier columns are neither read nor
+        written, its output there is 0); None: 0.  The returned array is reused
+        by the next call; the events of voice v are :meth:`events` (v).
         """
         nv = len(self.voices)
         if not (isinstance(n, (int, np.integer)) and n >= 1):
@@ -392,9 +493,11 @@ class VoiceBank:
             raise ParameterError(f"controls must be a C-contiguous float64 array of shape "
                                  f"({nv}, {K.N_CTRL}, {n}), got {controls.shape} {controls.dtype}")
         act = np.ones(nv, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
+        beg = self._begin0 if begin is None else np.ascontiguousarray(begin, dtype=np.int64)
         if n != self._n:
             self._alloc(n)
-        bad = K.controls_check(controls, n, act, self.law, _RANGE_TABLE, self.longest, self._lo, self._hi)
+        bad = K.controls_check(controls, n, act, self.law, _RANGE_TABLE, self.longest, self._lo, self._hi,
+                               beg)
         if bad >= 0:
             v, row = divmod(bad, K.N_CTRL + 1)
             try:
@@ -406,7 +509,8 @@ class VoiceBank:
         failed = K.exact_process_bank(controls, n, act, self.law, self.buf, self.taps, self.xf,
                                       self.xi, self.cells, self.cidx, self.work, out, self.ev_t,
                                       self.ev_k, self.ev_lb, self.ev_la, self.mmax, self.bridge,
-                                      self.gamma, self.ne)
+                                      self.gamma, self.ne, self.ftab, self.fkey, self.fint,
+                                      self.sched, self.window, self.refits, beg)
         if failed:
             v = int(np.flatnonzero(act & (self.ne < 0))[0])
             try:
@@ -427,6 +531,7 @@ class VoiceBank:
 
 
 _ONE = np.ones(1, dtype=np.bool_)
+_ZERO = np.zeros(1, dtype=np.int64)
 
 
 def _control_error(row: int, lo: np.ndarray, hi: np.ndarray, longest: float, dt: float):

@@ -369,7 +369,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
                 normalize: float = -1.0, subtype: str = "PCM_24", overwrite: bool = False,
                 seed: int = 0, block: int = BLOCK,
                 progress: Callable[[float], None] | None = None,
-                keep_samples: bool = True) -> MidiRendered:
+                keep_samples: bool = True, fit_table: bool = True) -> MidiRendered:
     """Render a MIDI file as a bowed-string performance (see the module docstring).
 
     Parameters
@@ -388,6 +388,8 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     keep_samples : False (with ``out``): the performance streams to a temporary file
         beside ``out`` instead of memory (any length in constant memory); ``samples``
         is then None.
+    fit_table : the strings' loss filters from fit tables within a refit budget
+        (:class:`bowsynth.stream.Performer`); False refits at once, as before the tables.
 
     Returns
     -------
@@ -409,7 +411,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     score = read_midi(path, fs)
     plan, info, notices = plan_instruments(score, preset)
     os_f = performance_oversampling(plan, info, fs)
-    stream = MidiStream(fs, oversample=os_f, plan=plan, cmap=cm, notices=notices)
+    stream = MidiStream(fs, oversample=os_f, plan=plan, cmap=cm, notices=notices, fit_table=fit_table)
     import mido
     for ch in sorted(plan):             # the file's end releases what is still held (and the pedal)
         for cc in (64, 123):
@@ -461,6 +463,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
             spool.gain_db = g_db
         peak_out = float(apply_gain(np.array([peak_raw]), g_db)[0])
         fs_int = fs * os_f
+        perf.collect_slips()
         notes = [note_report(r, fs_int, end * os_f) for r in perf.notes]
         elapsed = time.perf_counter() - t_start
         meta = {

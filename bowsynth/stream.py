@@ -67,9 +67,12 @@ import numpy as np
 from .driver import Driver
 from .dsp import BodyFilterStream, FirDecimator, SosChain, butter2_highpass
 from .errors import InputFileError, ParameterError
+from . import _kernels as K
 from .validate import integer
-from .voicepool import (R_GL, R_GR, R_MU, R_SEMI, R_V0, R_VDEPTH, R_VRATE, R_XI, InstrumentPool,
-                        INSTRUMENTS, MIN_SEMIS)
+from .engine import VoiceBank
+from .voicepool import (CELL_GAIN, CELL_HI, CELL_LO, INSTRUMENTS, MIN_SEMIS, R_GL, R_GR, R_MU, R_SEMI,
+                        R_V0, R_VDEPTH, R_VRATE, R_XI, REFITS, WINDOW_S, InstrumentPool, StringArrays,
+                        _fill_rows_bank, _mix_bank, _slips_bank, performance_ring)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -204,12 +207,20 @@ class Performer:
     plan : mapping channel (0-15) -> instrument name (``INSTRUMENTS``); channels
         without an entry get ``default_instrument``.
     cmap : controller map (:func:`load_map`).
+    fit_table : bool
+        Loss filters from each string's fit table within a refit budget (voicepool);
+        False: every refit at once, as a lone voice.
+
+    Every string of the performance is a voice of one :class:`~bowsynth.engine.VoiceBank`
+    (created with its instrument, all with one ring length), advanced by one kernel
+    call per sub-block; the rows, the mix and the report's slip times are numba loops
+    over all strings (voicepool), so the block loop runs no Python per string.
     """
 
     channels = 2 * len(BUSES)
 
     def __init__(self, fs_internal: int, *, plan=None, cmap=None, default_instrument: str = "violin",
-                 notices=None):
+                 notices=None, fit_table: bool = True):
         self.fs = int(fs_internal)
         self.smooth = max(1, int(round(SMOOTH_S * self.fs)))
         self.plan = dict(plan or {})
@@ -231,6 +242,14 @@ class Performer:
         self.thr = 10.0 ** (IDLE_DB / 20.0)
         self._now = 0
         self._quiet = 0
+        self.fit_table = bool(fit_table)
+        self.arr = StringArrays()
+        self.bank: VoiceBank | None = None
+        self._order = np.zeros(0, dtype=np.int64)    # mixing order: channel, then string
+        self._slips = []                             # (note serials, positions) per sub-block
+        for ch in sorted(self.plan):                 # the planned instruments' strings up front
+            if 0 <= ch < 16 and ch != PERCUSSION:
+                self._pool(self.ch[ch])
 
     # -- input -------------------------------------------------------------------
     def push(self, pos: int, msg, kind: str = "midi", *, last: bool = False):
@@ -252,8 +271,43 @@ class Performer:
     def _pool(self, c: _Channel) -> InstrumentPool:
         if c.pool is None:
             c.pool = InstrumentPool(self.plan.get(c.n, self.default_instrument), self.fs,
-                                    smooth=self.smooth, channel=c.n)
+                                    smooth=self.smooth, channel=c.n, arrays=self.arr,
+                                    bus_of=lambda body: 2 * BUSES.index("cello" if body == "cello" else "violin"))
+            self._add_strings(c.pool)
         return c.pool
+
+    def _add_strings(self, pool: InstrumentPool):
+        """The pool's strings as new voices of the bank (created with the first pool)."""
+        ss = pool.strings
+        params = [s.params for s in ss]
+        dts = [s.dt for s in ss]
+        keys = [s.fit_keys(pool.reach(s)) if self.fit_table else None for s in ss]
+        if self.bank is None:
+            cfg = (dict(fit_slots=8, prefit=(), refits=REFITS,
+                        window=max(1, int(round(WINDOW_S * self.fs)))) if self.fit_table
+                   else dict(fit_slots=0, prefit=(), refits=None))
+            self.bank = VoiceBank(params, dt=dts, max_delay=[s.max_delay for s in ss],
+                                  prefit_keys=keys, ring=performance_ring(self.fs), **cfg)
+            rows = range(len(ss))
+        else:
+            rows = self.bank.extend(params, dt=dts, max_delay=[s.max_delay for s in ss], prefit_keys=keys)
+        for s, r in zip(ss, rows):
+            s.attach(self.bank.voices[r])
+        self._order = np.array([s.row for p in self.pools() for s in p.strings], dtype=np.int64)
+        self._rows = None
+
+    def collect_slips(self):
+        """Hand the slip times gathered since the last call to their notes (``NoteRecord.slips``)."""
+        if not self._slips:
+            return
+        serial = np.concatenate([c[0] for c in self._slips])
+        pos = np.concatenate([c[1] for c in self._slips])
+        self._slips = []
+        order = np.argsort(serial, kind="stable")
+        serial, pos = serial[order], pos[order]
+        cut = np.flatnonzero(np.diff(serial)) + 1
+        for ser, chunk in zip(serial[np.r_[0, cut]], np.split(pos, cut)):
+            self.arr.records[int(ser)].slips.extend(chunk.tolist())
 
     def quiet_since(self) -> int | None:
         """The internal sample (a cell boundary) since which no string sounds, if nothing is queued."""
@@ -278,50 +332,68 @@ class Performer:
             pos, _, kind, msg = heapq.heappop(self.queue)
             self._apply(pos - p0, pos, kind, msg)
         m = b - a
-        for pool in self.pools():
-            bus = 2 * BUSES.index("cello" if pool.body == "cello" else "violin")
-            for s in pool.strings:
-                if not s.active:
-                    s.events = []
-                    continue
-                w = max(0, s.wake_at)
-                if w:
-                    s.events = [(e[0] - w, *e[1:]) for e in s.events]
-                s.wake_at = -1
-                rows, gains = s.rows(m - w)
-                t_a = s.voice.time
-                sig, ev = s.voice.process(m - w, rows)
-                x = sig[2] * s.pre.T0
-                if x.size:
-                    s.cell_hi = max(s.cell_hi, float(x.max()))
-                    s.cell_lo = min(s.cell_lo, float(x.min()))
-                    s.cell_gain = max(s.cell_gain, float(gains.max()))
-                out[bus, a + w:b] += x * gains[0]
-                out[bus + 1, a + w:b] += x * gains[1]
-                if s.note is not None and ev.size:
-                    t = ev["time"][ev["kind"] == "slip"]
-                    if t.size:
-                        dt = rows[3]
-                        start = t_a + np.concatenate(([0.0], np.cumsum(dt)))
-                        j = np.clip(np.searchsorted(start, t, side="right") - 1, 0, dt.size - 1)
-                        s.note.slips.extend((p0 + w + j + (t - start[j]) / dt[j]).tolist())
+        arr = self.arr
+        if self.bank is None or m == 0:
+            arr.dirty = []
+            return
+        ev = []
+        first = np.zeros(arr.n + 1, dtype=np.int64)
+        for s in arr.dirty:                 # strings with control events (per event, not per string)
+            if arr.active[s.row]:
+                ev.extend((s.row, *e) for e in sorted(s.events, key=lambda e: e[0]))   # stable
+            s.events = []
+        arr.dirty = []
+        if ev:
+            e = np.array(sorted(ev, key=lambda e: e[0]), dtype=float)          # stable: by string
+            first[1:] = np.cumsum(np.bincount(e[:, 0].astype(np.int64), minlength=arr.n))
+            pos, ctl, tgt, ln = e[:, 1].astype(np.int64), e[:, 2].astype(np.int64), e[:, 3], e[:, 4]
+        else:
+            pos = ctl = np.zeros(0, dtype=np.int64)
+            tgt = ln = np.zeros(0)
+        if self._rows is None or self._rows.shape[2] != m:
+            self._rows = np.zeros((arr.n, K.N_CTRL, m))
+            self._gains = np.zeros((arr.n, 2, m))
+        rows, gains = self._rows, self._gains
+        act = arr.active
+        _fill_rows_bank(arr.ramp, first, pos, ctl, tgt, ln, m, arr.f0_dt, 1.0 / self.fs, arr.phase,
+                        arr.base, act, arr.begin, rows, gains)
+        t_a = self.bank.xf[:, K.XF_T].copy()
+        sig = self.bank.process(m, rows, act, arr.begin)
+        _mix_bank(sig, arr.scale, gains, arr.bus, self._order, act, arr.begin, arr.cell, out, a)
+        cap = int(self.bank.ne[act].sum()) if act.any() else 0
+        if cap > 0:
+            ser = np.empty(cap, dtype=np.int64)
+            sp = np.empty(cap)
+            k = _slips_bank(self.bank.ev_t, self.bank.ev_k, self.bank.ne, rows, t_a, arr.begin, arr.note,
+                            act, p0, ser, sp)
+            if k:
+                self._slips.append((ser[:k], sp[:k]))
+        arr.begin[:] = 0
 
     def _idle_check(self, at: int):
         """At a cell boundary: a string whose bow is off and whose swing over the cell
         (max - min, times its gain: the bridge force keeps a static offset that the
         model's losses never remove) is below IDLE_DB of its largest swing goes to rest."""
-        for pool in self.pools():
-            for s in pool.strings:
-                if not s.active:
-                    continue
-                amp = (s.cell_hi - s.cell_lo) * s.cell_gain if s.cell_hi >= s.cell_lo else 0.0
-                s.peak = max(s.peak, amp)
-                if not s.bow_down and s.ramp[R_MU, 4] == 0.0 and amp <= self.thr * s.peak:
-                    if s.note is not None and s.note.bow_end is None:
-                        s.note.bow_end = at
-                    s.silence()
-                s.cell_hi, s.cell_lo, s.cell_gain = -np.inf, np.inf, 0.0
-        if any(s.active for p in self.pools() for s in p.strings):
+        arr = self.arr
+        if arr.n == 0:
+            if self._quiet is None:
+                self._quiet = at
+            return
+        c = arr.cell
+        seen = c[:, CELL_HI] >= c[:, CELL_LO]
+        amp = np.zeros(arr.n)
+        amp[seen] = (c[seen, CELL_HI] - c[seen, CELL_LO]) * c[seen, CELL_GAIN]
+        act = arr.active
+        arr.peak[act] = np.maximum(arr.peak[act], amp[act])
+        ramp = arr.ramp
+        rest = act & ~(ramp[:, R_MU, 1] > 0.0) & (ramp[:, R_MU, 4] == 0.0) & (amp <= self.thr * arr.peak)
+        c[act] = (-np.inf, np.inf, 0.0)
+        for i in np.flatnonzero(rest):      # strings going to rest (rare: an event)
+            s = arr.strings[i]
+            if s.note is not None and s.note.bow_end is None:
+                s.note.bow_end = at
+            s.silence()
+        if arr.active.any():
             self._quiet = None
         elif self._quiet is None:
             self._quiet = at
@@ -378,8 +450,7 @@ class Performer:
         gl, gr = c.level()
         s.init_ramps({R_XI: self._xi(s, c), R_VDEPTH: self._vib_depth(c), R_VRATE: self._vib_rate(c),
                       R_GL: gl, R_GR: gr})
-        s.active = True
-        s.wake_at = rel
+        s.wake(rel)
         self._quiet = None
 
     def _xi(self, s, c):
@@ -614,7 +685,7 @@ class MidiStream:
     oversample : int
         The engine runs at ``fs * oversample`` (``render_midi`` chooses it from
         the highest note; live: 2 up to ~A5, see :func:`bowsynth.midi.performance_oversampling`).
-    plan, cmap, default_instrument : see :class:`Performer`.
+    plan, cmap, default_instrument, fit_table : see :class:`Performer`.
     gain : float
         Linear gain on the mix (newtons of bridge force -> full scale).
     highpass : float
@@ -625,10 +696,10 @@ class MidiStream:
 
     def __init__(self, fs: int = 48000, *, oversample: int = 2, plan=None, cmap=None,
                  default_instrument: str = "violin", gain: float = 1.0, highpass: float = 10.0,
-                 body: bool = True, notices=None):
+                 body: bool = True, notices=None, fit_table: bool = True):
         self.fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
         self.os = integer(oversample, "oversample", 1, 64)
-        self.performer = Performer(self.fs * self.os, plan=plan, cmap=cmap,
+        self.performer = Performer(self.fs * self.os, plan=plan, cmap=cmap, fit_table=fit_table,
                                    default_instrument=default_instrument, notices=notices)
         self.decimator = FirDecimator(self.os, Performer.channels)
         self.latency = self.decimator.latency

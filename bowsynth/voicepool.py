@@ -26,22 +26,34 @@ holds it is taken, the highest one is stolen (its note ends there and then).
 A slurred note stays on the string of the note it continues when that string
 holds it within :data:`SLUR_REACH` semitones (one hand position).
 
-Controls are written per sample by a numba kernel (:func:`_fill_rows`): every
-change is a linear ramp of a given number of samples that starts at the
+All strings of a performance live in one :class:`bowsynth.engine.VoiceBank`
+(one kernel call per block for every sounding string, a common ring length)
+and their per-string block state in one :class:`StringArrays`; the block
+loop (:class:`bowsynth.stream.Performer`) touches no string in Python.
+Controls are written per sample by a numba kernel (:func:`_fill_rows_bank`):
+every change is a linear ramp of a given number of samples that starts at the
 event's exact sample and ends exactly on its target (so constant stretches
 stay bit-exact and the engine recomputes nothing there); the vibrato phase is
 accumulated sample by sample in the same loop, so cutting a performance into
-other blocks changes no bit.
+other blocks changes no bit.  The mix into the buses (:func:`_mix_bank`) and
+the slip times of the report (:func:`_slips_bank`) are numba loops too.
+
+Loss filters: each string's fit table (VoiceBank) is pre-fitted at every
+semitone it plays at its preset's bow position; other pitches (bends,
+vibrato, slides) and positions are fitted within the bank's refit budget
+(:data:`REFITS` per :data:`WINDOW_S`), ``fit_table=False`` refits at once
+as a lone voice does.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numba as nb
 import numpy as np
 
 from . import _kernels as K
-from .engine import Voice
+from .engine import line_sizes
 from .presets import load_preset
 
 #: instrument -> strings, low to high: (name, preset, semitones above the preset's note)
@@ -60,23 +72,25 @@ MIN_SEMIS = -12.0   # lowest transposition of a string the delay lines hold (pit
 R_V0, R_MU, R_XI, R_SEMI, R_VDEPTH, R_VRATE, R_GL, R_GR, N_RAMP = range(9)
 # ramp state columns: start value, target, step, length, current value
 _S0, _TG, _K, _N, _CUR = range(5)
-_NO_INT = np.zeros(0, dtype=np.int64)
-_NO_FLOAT = np.zeros(0)
+# cell statistics of a string's output (the idle check): max, min, largest gain
+CELL_HI, CELL_LO, CELL_GAIN = range(3)
+#: refit budget of a performance's bank: REFITS fresh loss fits per WINDOW_S of sound
+WINDOW_S = 256 / 96000
+REFITS = 1
 
 
 @nb.njit(cache=True, _nrt=False)
-def _fill_rows(ramp, ev_pos, ev_ctl, ev_tgt, ev_len, n, f0_dt, inv_fs, phase, rows, gains):
-    """Engine rows (v0, mu, xi, dt) and the two output gains for n samples.
+def _fill_rows(ramp, ev_pos, ev_ctl, ev_tgt, ev_len, e0, e1, i0, n, f0_dt, inv_fs, phase, rows, gains):
+    """Engine rows (v0, mu, xi, dt) and the two output gains for samples i0 .. n - 1.
 
-    Event e sets control ev_ctl[e] to ramp linearly from its current value to
-    ev_tgt[e] over ev_len[e] samples, starting at sample ev_pos[e] (events in
-    sample order); ev_len = 0 jumps.  dt = f0_dt 2^((100 semi + depth sin(2 pi
+    Event e (e0 <= e < e1) sets control ev_ctl[e] to ramp linearly from its current
+    value to ev_tgt[e] over ev_len[e] samples, starting at sample ev_pos[e] (events
+    in sample order); ev_len = 0 jumps.  dt = f0_dt 2^((100 semi + depth sin(2 pi
     phase)) / 1200); the vibrato phase (cycles) advances by rate / fs per sample.
     """
-    e = 0
-    ne = ev_pos.size
-    for i in range(n):
-        while e < ne and ev_pos[e] <= i:
+    e = e0
+    for i in range(i0, n):
+        while e < e1 and ev_pos[e] <= i:
             c = ev_ctl[e]
             ramp[c, _S0] = ramp[c, _CUR]
             ramp[c, _TG] = ev_tgt[e]
@@ -107,21 +121,147 @@ def _fill_rows(ramp, ev_pos, ev_ctl, ev_tgt, ev_len, n, f0_dt, inv_fs, phase, ro
         gains[1, i] = ramp[R_GR, _CUR]
 
 
+@nb.njit(cache=True, _nrt=False)
+def _fill_rows_bank(ramp, ev_first, ev_pos, ev_ctl, ev_tgt, ev_len, n, f0_dt, inv_fs, phase, base,
+                    active, begin, rows, gains):
+    """_fill_rows for every active string of a bank: string v from sample begin[v], its
+    events ev_first[v] .. ev_first[v + 1] - 1; the rows beta, ratio, vc hold base[v]."""
+    for v in range(rows.shape[0]):
+        if not active[v]:
+            continue
+        for k in range(K.N_CTRL):
+            for i in range(begin[v], n):
+                rows[v, k, i] = base[v, k]
+        _fill_rows(ramp[v], ev_pos, ev_ctl, ev_tgt, ev_len, ev_first[v], ev_first[v + 1], begin[v], n,
+                   f0_dt[v], inv_fs, phase[v:v + 1], rows[v], gains[v])
+
+
+@nb.njit(cache=True, _nrt=False)
+def _mix_bank(sig, scale, gains, bus, order, active, begin, cell, out, a):
+    """Add every active string's bridge force (sig[v, 2] * scale[v], from begin[v]) times
+    its two gains to the buses bus[v], bus[v] + 1 of out (columns from a), strings in
+    ``order``; cell[v] keeps the output's max, min and the largest gain (the idle check)."""
+    for k in range(order.size):
+        v = order[k]
+        if not active[v]:
+            continue
+        b = bus[v]
+        for i in range(begin[v], sig.shape[2]):
+            x = sig[v, 2, i] * scale[v]
+            cell[v, CELL_HI] = max(cell[v, CELL_HI], x)
+            cell[v, CELL_LO] = min(cell[v, CELL_LO], x)
+            cell[v, CELL_GAIN] = max(cell[v, CELL_GAIN], max(gains[v, 0, i], gains[v, 1, i]))
+            out[b, a + i] += x * gains[v, 0, i]
+            out[b + 1, a + i] += x * gains[v, 1, i]
+
+
+@nb.njit(cache=True, _nrt=False)
+def _slips_bank(ev_t, ev_k, ne, rows, t_a, begin, note, active, p0, out_note, out_pos):
+    """The slip events of the block as (note, internal sample position) pairs: string v's
+    events of kind EV_SLIP (its note note[v] >= 0), each placed on the sample grid of
+    its time t (the sample j whose step starts at or before t, the steps starting at
+    t_a[v] + the running sum of its dt row from begin[v]).  Returns the pair count."""
+    k = 0
+    n = rows.shape[2]
+    for v in range(ev_t.shape[0]):
+        if not active[v] or note[v] < 0:
+            continue
+        j = 0
+        acc = 0.0                   # running sum of the dt row up to step j
+        acc_prev = 0.0              # ... up to step j - 1
+        m = n - begin[v]
+        for e in range(max(ne[v], 0)):
+            if ev_k[v, e] != K.EV_SLIP:
+                continue
+            t = ev_t[v, e]
+            while j < m and t_a[v] + (acc + rows[v, K.C_DT, begin[v] + j]) <= t:
+                acc_prev = acc
+                acc += rows[v, K.C_DT, begin[v] + j]
+                j += 1
+            jj = j
+            st = t_a[v] + acc
+            if jj > m - 1:                 # past the last step's start: the last sample
+                jj = m - 1
+                st = t_a[v] + acc_prev
+            out_note[k] = note[v]
+            out_pos[k] = p0 + begin[v] + jj + (t - st) / rows[v, K.C_DT, begin[v] + jj]
+            k += 1
+    return k
+
+
+class StringArrays:
+    """The block state of every string of a performance, one row per bank voice."""
+
+    def __init__(self):
+        self.n = 0
+        self.ramp = np.zeros((0, N_RAMP, 5))
+        self.phase = np.zeros(0)
+        self.cell = np.zeros((0, 3))
+        self.peak = np.zeros(0)
+        self.active = np.zeros(0, dtype=np.bool_)
+        self.begin = np.zeros(0, dtype=np.int64)
+        self.note = np.zeros(0, dtype=np.int64)
+        self.f0_dt = np.zeros(0)
+        self.scale = np.zeros(0)
+        self.bus = np.zeros(0, dtype=np.int64)
+        self.base = np.zeros((0, K.N_CTRL))
+        self.strings: list = []
+        self.dirty: list = []       # strings with control events for the next block
+        self.records: list = []     # note records by serial (StringArrays.note)
+
+    def add(self, s, bus: int) -> int:
+        """Register string s (its bus pair's first row); returns its row."""
+        i = self.n
+        self.n += 1
+        for k, fill in (("ramp", 0.0), ("phase", 0.0), ("cell", 0.0), ("peak", 0.0), ("active", False),
+                        ("begin", 0), ("note", -1), ("f0_dt", 0.0), ("scale", 0.0), ("bus", 0), ("base", 0.0)):
+            a = getattr(self, k)
+            setattr(self, k, np.concatenate([a, np.full((1,) + a.shape[1:], fill, dtype=a.dtype)]))
+        self.cell[i] = (-np.inf, np.inf, 0.0)
+        self.f0_dt[i] = 2.0 * s.f0_hz / s.fs
+        self.scale[i] = s.pre.T0
+        self.bus[i] = bus
+        self.strings.append(s)
+        return i
+
+
+@functools.lru_cache(maxsize=None)
+def performance_ring(fs_internal: float) -> int:
+    """Ring length of a performance's bank: enough for every string of every instrument
+    (so that a bank grown by an instrument keeps its voices' states as they are)."""
+    ring = 0
+    for strings in INSTRUMENTS.values():
+        for _, preset, offset in strings:
+            pre = load_preset(preset)
+            beta = pre.engine_params("exact")["beta"]
+            f_lo = pre.f0_hz * 2.0 ** ((offset + MIN_SEMIS) / 12.0)
+            longest = 2.0 / (math.sqrt(1.0 - beta ** 2) * 2.0 * f_lo / fs_internal) + 8.0
+            ring = max(ring, line_sizes(longest, beta)[1])
+    return ring
+
+
 def key_of(f_hz: float) -> float:
     """MIDI key (A4 = 69 = 440 Hz, fractional) of a frequency."""
     return 69.0 + 12.0 * math.log2(f_hz / 440.0)
 
 
+_TABLE_KEYS = ("ftab", "fkey", "fint")
+
+
 class StringVoice:
-    """One string of an instrument: an exact voice, its control ramps, its note.
+    """One string of an instrument: a voice of the performance's bank, its control ramps,
+    its note.
 
     ``open_key`` is the open string's MIDI key; ``f0_hz`` its frequency.  The
-    voice is created once; :meth:`silence` puts it back to rest (the state of
-    a new voice) when it has decayed, so that skipping idle strings is exact.
+    voice is created once (:meth:`attach`); :meth:`silence` puts it back to rest
+    (the state of a new voice, its fit table kept) when it has decayed, so that
+    skipping idle strings is exact.  Its block state (ramps, vibrato phase, the
+    idle check's cell statistics, whether it sounds, where in the block it
+    starts) is row ``row`` of the performance's :class:`StringArrays`.
     """
 
     def __init__(self, instrument: str, index: int, name: str, preset: str, offset: int,
-                 fs_internal: float, *, smooth: int):
+                 fs_internal: float, *, smooth: int, arrays: StringArrays, bus: int):
         self.pre = load_preset(preset)
         self.instrument, self.index, self.name = instrument, index, name
         self.f0_hz = self.pre.f0_hz * 2.0 ** (offset / 12.0)
@@ -131,83 +271,120 @@ class StringVoice:
         self.params = p
         om = math.sqrt(1.0 - p["beta"] ** 2)
         f_lo = self.f0_hz * 2.0 ** (MIN_SEMIS / 12.0)
-        self.voice = Voice("exact", p, dt=2.0 * self.f0_hz / self.fs,
-                           max_delay=2.0 / (om * 2.0 * f_lo / self.fs) + 8.0)
-        self.rest = self.voice.get_state()
-        self.base = self.voice.constant_controls(1)[:, 0].copy()
-        self.ramp = np.zeros((N_RAMP, 5))
-        self.phase = np.zeros(1)
+        self.dt = 2.0 * self.f0_hz / self.fs
+        self.max_delay = 2.0 / (om * 2.0 * f_lo / self.fs) + 8.0
+        self.arr = arrays
+        self.row = arrays.add(self, bus)
+        self.voice = None
         self.smooth = smooth
         self.events: list = []     # (pos, ctl, target, length) for the current block
-        self.active = False        # processed (bowed or still ringing)
-        self.peak = 0.0            # largest swing of the output over a cell since the string woke
-        self.cell_hi, self.cell_lo, self.cell_gain = -np.inf, np.inf, 0.0   # the current cell
-        self.note = None           # the NoteRecord the string carries (held or ringing)
+        self._note = None          # the NoteRecord the string carries (held or ringing)
         self.held = False          # the note's key is held (or sustained)
-        self.wake_at = -1          # sample in the current block where an idle string starts
+
+    def fit_keys(self, reach: int) -> np.ndarray:
+        """The fit table's pre-fitted (beta, xi, dt): every semitone 0 .. reach at the preset's xi."""
+        p = self.params
+        return np.array([(p["beta"], p["xi"], self.dt * 2.0 ** (k / 12.0)) for k in range(reach + 1)])
+
+    def attach(self, voice):
+        """Take voice (a bank voice at rest) as this string's voice."""
+        self.voice = voice
+        self.rest = {k: v for k, v in voice.get_state().items() if k not in _TABLE_KEYS}
+        self.arr.base[self.row] = voice.constant_controls(1)[:, 0]
+
+    # -- block state (rows of the performance's arrays) ---------------------------
+    @property
+    def ramp(self) -> np.ndarray:
+        return self.arr.ramp[self.row]
+
+    @property
+    def active(self) -> bool:
+        """Processed (bowed or still ringing)."""
+        return bool(self.arr.active[self.row])
+
+    @active.setter
+    def active(self, on: bool):
+        self.arr.active[self.row] = on
+
+    @property
+    def peak(self) -> float:
+        """Largest swing of the output over a cell since the string woke."""
+        return float(self.arr.peak[self.row])
+
+    @property
+    def note(self):
+        return self._note
+
+    @note.setter
+    def note(self, rec):
+        self._note = rec
+        if rec is None:
+            self.arr.note[self.row] = -1
+        else:
+            self.arr.note[self.row] = len(self.arr.records)
+            self.arr.records.append(rec)
+
+    def wake(self, pos: int):
+        """Start sounding at sample ``pos`` of the next block."""
+        self.arr.active[self.row] = True
+        self.arr.begin[self.row] = pos
 
     # -- control events ---------------------------------------------------------
     def set(self, pos: int, ctl: int, target: float, length: int | None = None):
         """Ramp ``ctl`` to ``target`` from sample ``pos`` of the block (default ramp: ``smooth``)."""
+        if not self.events:
+            self.arr.dirty.append(self)
         self.events.append((pos, ctl, float(target), self.smooth if length is None else int(length)))
 
     def init_ramps(self, values: dict):
         """Set the ramps' values outright (a string waking from rest)."""
-        self.ramp[:] = 0.0
+        ramp = self.ramp
+        ramp[:] = 0.0
         for c, v in values.items():
-            self.ramp[c, _CUR] = v
-            self.ramp[c, _TG] = v
+            ramp[c, _CUR] = v
+            ramp[c, _TG] = v
 
     @property
     def bow_down(self) -> bool:
         return bool(self.ramp[R_MU, _TG] > 0.0)
 
-    def rows(self, n: int):
-        """Engine rows (N_CTRL, n) and gains (2, n) for this block (consumes the events)."""
-        rows = np.empty((K.N_CTRL, n))
-        rows[:] = self.base[:, None]
-        gains = np.empty((2, n))
-        if self.events:
-            ev = np.array(sorted(self.events, key=lambda e: e[0]), dtype=float)   # stable sort
-            pos, ctl, tgt, ln = ev[:, 0].astype(np.int64), ev[:, 1].astype(np.int64), ev[:, 2], ev[:, 3]
-            self.events = []
-        else:
-            pos = ctl = _NO_INT
-            tgt = ln = _NO_FLOAT
-        _fill_rows(self.ramp, pos, ctl, tgt, ln, n, 2.0 * self.f0_hz / self.fs, 1.0 / self.fs,
-                   self.phase, rows, gains)
-        return rows, gains
-
     def silence(self):
-        """Back to rest: the state of a new voice, no note, not processed."""
+        """Back to rest: the state of a new voice (the fit table kept), no note, not processed."""
         self.voice.set_state(self.rest)
-        self.active = False
-        self.peak = 0.0
-        self.cell_hi, self.cell_lo, self.cell_gain = -np.inf, np.inf, 0.0
+        a, i = self.arr, self.row
+        a.active[i] = False
+        a.peak[i] = 0.0
+        a.cell[i] = (-np.inf, np.inf, 0.0)
         self.note = None
         self.held = False
-        self.phase[0] = 0.0
+        a.phase[i] = 0.0
 
 
 class InstrumentPool:
     """The strings of one instrument (one MIDI channel): allocation, stealing, bow lift."""
 
-    def __init__(self, instrument: str, fs_internal: float, *, smooth: int, channel: int):
+    def __init__(self, instrument: str, fs_internal: float, *, smooth: int, channel: int,
+                 arrays: StringArrays, bus_of):
         if instrument not in INSTRUMENTS:
             raise KeyError(instrument)
         self.instrument = instrument
         self.channel = channel
-        self.strings = [StringVoice(instrument, i, nm, pre, off, fs_internal, smooth=smooth)
+        body = load_preset(INSTRUMENTS[instrument][0][1]).body
+        self.strings = [StringVoice(instrument, i, nm, pre, off, fs_internal, smooth=smooth,
+                                    arrays=arrays, bus=bus_of(body))
                         for i, (nm, pre, off) in enumerate(INSTRUMENTS[instrument])]
         self.body = self.strings[0].pre.body
+
+    def reach(self, s: StringVoice) -> int:
+        """Semitones above its open string that string s plays."""
+        return TOP_REACH if s.index == len(self.strings) - 1 else REACH
 
     @property
     def lowest_key(self) -> int:
         return self.strings[0].open_key
 
     def holds(self, s: StringVoice, key: int, reach: int | None = None) -> bool:
-        top = s.index == len(self.strings) - 1
-        r = reach if reach is not None else (TOP_REACH if top else REACH)
+        r = reach if reach is not None else self.reach(s)
         return s.open_key <= key <= s.open_key + r
 
     def choose(self, key: int, *, prefer: StringVoice | None = None) -> tuple[StringVoice, bool]:

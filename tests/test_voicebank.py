@@ -13,6 +13,7 @@ PARAMS = [dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, friction=VW),
           dict(mu=0.8, v0=0.1, xi=0.25, beta=0.01, Gamma=1.0, friction=VW)]
 DTS = [2 * 220 / 48000, 2 * 330 / 48000, 2 * 110 / 48000, 2 * 440 / 48000]
 MAXD = 2 / DTS[2] + 8
+NO_TABLE = dict(fit_slots=0, prefit=(), refits=None)      # every voice as a lone Voice
 
 
 def _controls(bank, s, m):
@@ -26,7 +27,7 @@ def _controls(bank, s, m):
 
 @pytest.mark.parametrize("block", [1, 97, 4096])
 def test_bank_equals_lone_voices(block):
-    bank = VoiceBank(PARAMS, dt=DTS, max_delay=MAXD)
+    bank = VoiceBank(PARAMS, dt=DTS, max_delay=MAXD, **NO_TABLE)
     lone = [Voice("exact", p, dt=d, max_delay=MAXD) for p, d in zip(PARAMS, DTS)]
     n = 6000 if block > 1 else 1500
     n_events = 0
@@ -66,3 +67,112 @@ def test_bank_errors_name_the_voice():
         bank.process(64, c[:, :, :10])
     with pytest.raises(ParameterError):
         VoiceBank([], dt=0.01)
+
+
+# -- the fit table and the refit budget ------------------------------------------------------
+from bowsynth import _kernels as K  # noqa: E402
+
+TABLE = dict(fit_slots=4, refits=1, window=64)    # a budget that binds: 1 fresh fit per 64 samples
+
+
+def _moving_controls(bank, s, m):
+    """Vibrato on every voice, a glide on voice 0, a bow-position sweep on voice 2."""
+    c = bank.constant_controls(m)
+    t = np.arange(s, s + m)
+    for v in range(len(bank)):
+        c[v, 3] *= 2.0 ** ((20 + 5 * v) * np.sin(2 * np.pi * t / (3000 + 500 * v)) / 1200)
+    c[0, 3] *= 2.0 ** (np.minimum(t, 4000) / 4000 * 3 / 12)
+    c[2, 2] = 0.3 - 0.1 * np.minimum(t, 5000) / 5000
+    return c
+
+
+def _run_bank(block, n=9000, **kw):
+    bank = VoiceBank(PARAMS, dt=DTS, max_delay=MAXD, **(TABLE | kw))
+    out = []
+    for s in range(0, n, block):
+        m = min(block, n - s)
+        out.append(bank.process(m, _moving_controls(bank, s, m)).copy())
+    return np.concatenate(out, axis=2), bank
+
+
+def test_fit_table_is_block_size_invariant_and_deterministic():
+    ref, bank = _run_bank(4096)
+    assert np.all(np.isfinite(ref)) and np.abs(ref[:, 2]).max() > 0.1
+    nfix = int(bank.xi[0, K.XI_FFIX])
+    assert nfix == 5 and np.count_nonzero(bank.fkey[:, nfix:, 2]) > 0    # fresh fits were made
+    for block in (1, 97, 256):
+        out, _ = _run_bank(block, n=9000 if block > 1 else 3000)
+        assert np.array_equal(out, ref[:, :, :out.shape[2]])
+    again, _ = _run_bank(4096)
+    assert np.array_equal(again, ref)
+
+
+def test_fit_table_entries_are_passive_with_dc_gain_one():
+    _, bank = _run_bank(4096)
+    th = np.linspace(0.0, np.pi, 4001)
+    n_checked = 0
+    for v in range(len(bank)):
+        for e in range(bank.fkey.shape[1]):
+            if bank.fkey[v, e, 2] == 0.0:
+                continue
+            taps, fi = bank.ftab[v, e], bank.fint[v, e]
+            for q in range(2):
+                g = np.array([K.line_gain(taps, q, fi[q], fi[3 + q], x) for x in th])
+                assert abs(g[0] - 1.0) < 1e-12
+                assert g.max() <= 1.0 + 1e-9 and g.min() >= -1.0 - 1e-9
+            n_checked += 1
+    assert n_checked > 20
+
+
+def test_budget_none_and_no_table_equal_lone_voices_under_moving_controls():
+    out, _ = _run_bank(256, n=4000, **NO_TABLE)
+    lone = [Voice("exact", p, dt=d, max_delay=MAXD) for p, d in zip(PARAMS, DTS)]
+    bank = VoiceBank(PARAMS, dt=DTS, max_delay=MAXD, **NO_TABLE)
+    for s in range(0, 4000, 256):
+        m = min(256, 4000 - s)
+        c = _moving_controls(bank, s, m)
+        for v, voice in enumerate(lone):
+            o, _ = voice.process(m, c[v])
+            assert np.array_equal(o, out[v, :, s:s + m])
+
+
+def _pitch_and_decay(out, ev_times, dt, n_bow, om):
+    """Mean period (time units) of the last 40 slips while bowed, and the free decay rate
+    (per time unit) of harmonics 1-3 of the bridge force after the bow lifts."""
+    slips = np.asarray(ev_times)
+    slips = slips[slips < n_bow * dt][-41:]
+    period = (slips[-1] - slips[0]) / 40
+    x = out[2, n_bow:]
+    p = 2.0 / (om * dt)                       # samples per period of the free string
+    w = int(round(8 * p))
+    rates = []
+    for k in (1, 2, 3):
+        amps = []
+        for start in range(int(2 * p), x.size - w, w):
+            t = np.arange(start, start + w)
+            amps.append(abs(np.dot(x[start:start + w], np.exp(-2j * np.pi * k * t / p))))
+        tt = (np.arange(len(amps)) * w) * dt
+        rates.append(-np.polyfit(tt, np.log(amps), 1)[0])
+    return period, np.array(rates)
+
+
+def test_a_table_filter_within_tolerance_keeps_pitch_and_decay():
+    """A voice 10 cents off its table entry (0.58 % in dt, inside the 1 % tolerance) against
+    a lone voice fitted at its own step: pitch within 0.05 cent, decay rates within 1 %."""
+    p = PARAMS[0]
+    dt = DTS[0] * 2.0 ** (10 / 1200)
+    n_bow, n = 30000, 60000
+    bank = VoiceBank([p], dt=[dt], max_delay=MAXD, fit_slots=0, prefit=(-10.0,), refits=0)
+    lone = Voice("exact", p, dt=dt, max_delay=MAXD)
+    c = bank.constant_controls(n)
+    c[0, 1, n_bow:] = 0.0
+    c[0, 0, n_bow:] = 0.0
+    out_b = bank.process(n, c).copy()
+    assert bank.fkey[0, 0, 2] == bank.xf[0, K.XF_LDT] != dt            # served by the entry
+    ev_b = bank.events(0)
+    out_l, ev_l = lone.process(n, c[0])
+    om = np.sqrt(1 - p["beta"] ** 2)
+    per_b, dec_b = _pitch_and_decay(out_b[0], ev_b["time"][ev_b["kind"] == "slip"], dt, n_bow, om)
+    per_l, dec_l = _pitch_and_decay(out_l, ev_l["time"][ev_l["kind"] == "slip"], dt, n_bow, om)
+    assert abs(1200 * np.log2(per_b / per_l)) < 0.05
+    assert np.all(np.abs(dec_b / dec_l - 1) < 0.01)
