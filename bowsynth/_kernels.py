@@ -1198,7 +1198,8 @@ def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
         return 0.0
     f0 = math.floor(p)
     i = int(f0)
-    exact_prepare(buf, taps, xi_, 2, i + 2, n, mask)
+    # the reconstruction of cell i + 1 (cached for the next step) reads cells up to i + 3
+    exact_prepare(buf, taps, xi_, 2, i + 3, n, mask)
     if cidx[2] != i:
         if cidx[2] == i - 1:
             for c in range(10):
@@ -1452,11 +1453,6 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 return ERR_SHORT_DELAY
             for k in range(N_CTRL):
                 xf[XF_PREV + k] = ctrl[k, s]
-            # the bridge-output line's cached cells are read again (bridge_value fills its
-            # second cell before the filtered cell it needs is computed: not a pure function
-            # of the line, so this reset is part of the output); the bow lines' caches
-            # depend on their filtered cells only, which never change once computed
-            cidx[2] = -(1 << 60)
         cfac = 1.0
         if gamma_ > 0.0:
             code = exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work,

@@ -429,6 +429,19 @@ class VoiceBank:
         self._n = 0
         self._alloc(256)
 
+    def reset(self, v: int) -> None:
+        """Put voice v back to rest (the state of a new voice), its fit table kept."""
+        for k in ("buf", "taps", "xf", "cells", "work"):
+            getattr(self, k)[v] = 0.0
+        self.cidx[v] = -(1 << 60)
+        xi = self.xi[v]
+        keep = xi[K.XI_FNEXT], xi[K.XI_FFIX]
+        xi[:] = 0
+        xi[K.XI_BRANCH] = K.BRANCH_FREE
+        xi[K.XI_KB:K.XI_KO + 1] = -1
+        xi[K.XI_GRANT] = -1 if self.refits < 0 else 0
+        xi[K.XI_FNEXT], xi[K.XI_FFIX] = keep
+
     _ARRAYS = ("buf", "taps", "xf", "xi", "cells", "work", "cidx", "ftab", "fkey", "fint")
     _PER_VOICE = ("law", "mmax", "bridge", "gamma", "ne", "longest", "_lo", "_hi", "_begin0")
 

@@ -292,7 +292,7 @@ class Performer:
         else:
             rows = self.bank.extend(params, dt=dts, max_delay=[s.max_delay for s in ss], prefit_keys=keys)
         for s, r in zip(ss, rows):
-            s.attach(self.bank.voices[r])
+            s.attach(self.bank, r)
         self._order = np.array([s.row for p in self.pools() for s in p.strings], dtype=np.int64)
         self._rows = None
 

@@ -245,9 +245,6 @@ def key_of(f_hz: float) -> float:
     return 69.0 + 12.0 * math.log2(f_hz / 440.0)
 
 
-_TABLE_KEYS = ("ftab", "fkey", "fint")
-
-
 class StringVoice:
     """One string of an instrument: a voice of the performance's bank, its control ramps,
     its note.
@@ -286,11 +283,11 @@ class StringVoice:
         p = self.params
         return np.array([(p["beta"], p["xi"], self.dt * 2.0 ** (k / 12.0)) for k in range(reach + 1)])
 
-    def attach(self, voice):
-        """Take voice (a bank voice at rest) as this string's voice."""
-        self.voice = voice
-        self.rest = {k: v for k, v in voice.get_state().items() if k not in _TABLE_KEYS}
-        self.arr.base[self.row] = voice.constant_controls(1)[:, 0]
+    def attach(self, bank, v: int):
+        """Take voice v of ``bank`` (at rest) as this string's voice."""
+        self.bank, self.v = bank, v
+        self.voice = bank.voices[v]
+        self.arr.base[self.row] = self.voice.constant_controls(1)[:, 0]
 
     # -- block state (rows of the performance's arrays) ---------------------------
     @property
@@ -350,7 +347,7 @@ class StringVoice:
 
     def silence(self):
         """Back to rest: the state of a new voice (the fit table kept), no note, not processed."""
-        self.voice.set_state(self.rest)
+        self.bank.reset(self.v)
         a, i = self.arr, self.row
         a.active[i] = False
         a.peak[i] = 0.0
