@@ -154,10 +154,10 @@ def bench_voices(nvoices: int, *, scenario: str = "steady", seconds: float = 1.0
     every voice, all in phase: their loss refits fall in the same blocks) or
     ``"onset"`` (all voices start from rest in the first block).  The voices
     play different notes (a chromatic spread of two octaves from 110 Hz).
-    ``bank``: one kernel call per block (:class:`VoiceBank`) or one
-    :class:`Voice` call per voice per block.  Returns ns per voice-sample, the
-    real-time factor of the whole set and the median and worst block time as a
-    fraction of the block's duration.  ``repeats``: the run is repeated from the same
+    ``bank``: one kernel call per block (:class:`VoiceBank`, with its fit
+    tables and refit budget) or one :class:`Voice` call per voice per block.  Returns ns per voice-sample, the
+    real-time factor of the whole set and the median, 99th-percentile and worst
+    block time as a fraction of the block's duration.  ``repeats``: the run is repeated from the same
     state and the median of each figure kept, with the worst block's range.
     """
     p = dict(params or DEFAULT)
@@ -200,11 +200,13 @@ def bench_voices(nvoices: int, *, scenario: str = "steady", seconds: float = 1.0
             run_block(ctrl)
             times[b] = time.perf_counter() - t0
         runs.append((times.sum() / (n_blocks * BLOCK * nvoices) * 1e9, n_blocks * dur / times.sum(),
-                     float(np.median(times) / dur), float(times.max() / dur)))
-    ns, rt, med, worst = (float(np.median([r[k] for r in runs])) for k in range(4))
+                     float(np.median(times) / dur), float(times.max() / dur),
+                     float(np.percentile(times, 99) / dur)))
+    ns, rt, med, worst, p99 = (float(np.median([r[k] for r in runs])) for k in range(5))
     return {"voices": nvoices, "scenario": scenario, "one_kernel_call": bank, "repeats": len(runs),
             "ns_per_sample": ns, "realtime_factor": rt, "median_block_fraction": med,
-            "worst_block_fraction": worst, "worst_block_fraction_min": min(r[3] for r in runs),
+            "p99_block_fraction": p99, "worst_block_fraction": worst,
+            "worst_block_fraction_min": min(r[3] for r in runs),
             "worst_block_fraction_max": max(r[3] for r in runs)}
 
 
@@ -263,6 +265,7 @@ def main(argv=None) -> int:
                 extra += f"  {v['ratio_to_bowed']:.2f} x the bowed note"
             if "worst_block_fraction" in v:
                 extra += (f"  block median {100 * v['median_block_fraction']:.0f} %"
+                          f" p99 {100 * v['p99_block_fraction']:.0f} %"
                           f" worst {100 * v['worst_block_fraction']:.0f} %"
                           f" [{100 * v['worst_block_fraction_min']:.0f}, {100 * v['worst_block_fraction_max']:.0f}]")
             print(f"  {k:30s} {v['ns_per_sample']:8.1f} ns/sample  {v['realtime_factor']:8.1f}x real time{extra}")

@@ -315,7 +315,7 @@ class Voice:
 
 #: a VoiceBank's default pre-fitted loss filters: each voice's step at these offsets
 #: (cents) from its nominal pitch, 1.8 refit tolerances apart, so that every pitch
-#: within +-87 cents (a 20-cent vibrato, a small bend) is served by the table
+#: within +-79 cents (a 20-cent vibrato, a small bend) is served by the table
 PREFIT_CENTS = tuple(k * 1.8 * 1200.0 * math.log2(1.0 + K.LOSS_REFIT) for k in (-2, -1, 0, 1, 2))
 
 

@@ -369,7 +369,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
                 normalize: float = -1.0, subtype: str = "PCM_24", overwrite: bool = False,
                 seed: int = 0, block: int = BLOCK,
                 progress: Callable[[float], None] | None = None,
-                keep_samples: bool = True, fit_table: bool = True) -> MidiRendered:
+                keep_samples: bool = True, fit_table: bool = False) -> MidiRendered:
     """Render a MIDI file as a bowed-string performance (see the module docstring).
 
     Parameters
@@ -388,8 +388,10 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     keep_samples : False (with ``out``): the performance streams to a temporary file
         beside ``out`` instead of memory (any length in constant memory); ``samples``
         is then None.
-    fit_table : the strings' loss filters from fit tables within a refit budget
-        (:class:`bowsynth.stream.Performer`); False refits at once, as before the tables.
+    fit_table : the strings' loss filters from fit tables within a refit budget, as the
+        live :class:`~bowsynth.stream.MidiStream` does by default (bounded block times;
+        :class:`bowsynth.stream.Performer`); False (the default: an offline render has no
+        deadline) refits at once, bit-identical to the one-voice-per-string path.
 
     Returns
     -------

@@ -89,6 +89,8 @@ def _fill_rows(ramp, ev_pos, ev_ctl, ev_tgt, ev_len, e0, e1, i0, n, f0_dt, inv_f
     phase)) / 1200); the vibrato phase (cycles) advances by rate / fs per sample.
     """
     e = e0
+    last_cents = math.nan           # the power is evaluated only when the pitch moved
+    dt = 0.0
     for i in range(i0, n):
         while e < e1 and ev_pos[e] <= i:
             c = ev_ctl[e]
@@ -113,7 +115,10 @@ def _fill_rows(ramp, ev_pos, ev_ctl, ev_tgt, ev_len, e0, e1, i0, n, f0_dt, inv_f
         depth = ramp[R_VDEPTH, _CUR]
         if depth != 0.0:
             cents += depth * math.sin(2.0 * math.pi * phase[0])
-        rows[K.C_DT, i] = f0_dt * 2.0 ** (cents / 1200.0)
+        if cents != last_cents:
+            last_cents = cents
+            dt = f0_dt * 2.0 ** (cents / 1200.0)
+        rows[K.C_DT, i] = dt
         phase[0] += ramp[R_VRATE, _CUR] * inv_fs
         if phase[0] >= 1.0:
             phase[0] -= 1.0

@@ -266,7 +266,8 @@ def test_tails_end_and_the_cap_holds(tmp_path):
     assert r2.info["duration_s"] == pytest.approx(0.55, abs=1.0 / FS)
 
 
-def test_stream_is_block_size_invariant_and_deterministic():
+@pytest.mark.parametrize("fit_table", [True, False])
+def test_stream_is_block_size_invariant_and_deterministic(fit_table):
     rng = np.random.default_rng(1)
     msgs = [(0, on(62, 60)), (2400, cc(2, 70)), (3000, mido.Message("pitchwheel", pitch=3000)),
             (4100, cc(1, 90)), (6000, on(67, 100)), (9000, off(62)), (9001, cc(10, 20)),
@@ -274,7 +275,7 @@ def test_stream_is_block_size_invariant_and_deterministic():
     total = 16000
 
     def run(sizes):
-        st = MidiStream(FS, oversample=2, plan={0: "violin"})
+        st = MidiStream(FS, oversample=2, plan={0: "violin"}, fit_table=fit_table)
         out, pos, k = [], 0, 0
         while pos < total:
             n = min(sizes[k % len(sizes)], total - pos)
@@ -482,3 +483,52 @@ def test_44100_hz_and_dithered_16_bit_stereo(tmp_path, capsys):
     y, fs = sf.read(tmp_path / "s.wav", dtype="int16")
     assert rc == 0 and fs == 44100 and y.shape == (round(0.35 * 44100), 2)
     assert sf.info(tmp_path / "s.wav").subtype == "PCM_16"
+
+
+# -- the strings on one VoiceBank ------------------------------------------------------------
+def _sha(x):
+    import hashlib
+    return hashlib.sha256(np.ascontiguousarray(x, dtype="<f8").tobytes()).hexdigest()
+
+
+def test_bank_performance_is_the_per_string_path():
+    """render_midi (fit_table=False) equals the one-Voice-per-string performer bit for bit:
+    sha256 recorded with that path (commit 4cea82c's stream and voicepool, today's kernels)."""
+    from pathlib import Path
+    ex = Path(__file__).resolve().parents[1] / "examples" / "midi"
+    pinned = {"double_stops.mid": "f449080cd5ed8403a203430b8b3f0ffa336468c67e97751e7c91e2e66d637f65",
+              "legato_bend.mid": "2af9c2ed80c40f29a31894c9e0c34360d75a0433b721c1ebf6933553eadd05c0"}
+    for name, sha in pinned.items():
+        if not (ex / name).exists():
+            pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")
+        assert _sha(render_midi(ex / name, tail=1.0).samples) == sha
+
+
+def test_fit_table_notes_on_fresh_strings_match_refits_at_once(tmp_path):
+    """Each string's table holds its semitones fitted as a fresh fit would be: notes that
+    start on resting strings (no slides, bends or vibrato) are bit-identical either way."""
+    tr = [(0, prog(40)), (0, on(55)), (0, on(64)), (0, on(71)), (0, on(81)), (2400, off(55)),
+          (0, off(64)), (0, off(71)), (0, off(81))]
+    p = midi_file(tmp_path / "fresh.mid", [tr])
+    a = render_midi(p, tail=0.5)
+    b = render_midi(p, tail=0.5, fit_table=True)
+    assert len({n["string"] for n in a.notes}) == 4
+    assert np.array_equal(a.samples, b.samples)
+
+
+def test_a_bank_grown_by_an_instrument_keeps_the_sounding_strings_bit_for_bit():
+    def run(cello):
+        perf = Performer(2 * FS, plan={0: "violin"}, fit_table=False)
+        perf.push(0, on(62))
+        perf.push(0, on(76))
+        if cello:                                      # a new channel mid-performance: 4 more voices
+            perf.push(5000, prog(42, ch=1))
+            perf.push(5000, on(48, ch=1))
+        y = np.concatenate([perf.block(n) for n in (3000, 4000, 5000)], axis=1)
+        return y, perf
+    a, pa = run(False)
+    b, pb = run(True)
+    assert len(pa.bank) == 4 and len(pb.bank) == 8
+    assert pb.bank.buf.shape[2] == pa.bank.buf.shape[2]             # one ring length
+    assert np.array_equal(a[0:2], b[0:2])                            # the violin bus
+    assert np.max(np.abs(b[2:4])) > 0 and not np.any(a[2:4])         # the cello bus
