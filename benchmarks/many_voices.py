@@ -9,7 +9,9 @@ block of ``--seconds``; the figures are the median over ``--repeats`` runs (each
 the same state, fit tables included) of the run's median, 99th percentile and worst
 block, as a percentage of the block's duration (5.33 ms), with the fastest and
 slowest run's worst block, the fresh loss fits per run and the in-process STK-style
-baseline (ns per sample) beside them.  ``--before``: the same runs also without the
+baseline (ns per sample) beside them; the same figures in the thread's CPU time
+(``time.thread_time``: without the time the shared machine's other load took the
+core).  ``--before``: the same runs also without the
 fit table and the refit budget (every refit at once, as before the table existed).
 
     NUMBA_NUM_THREADS=1 PYTHONPATH=$PWD python3 benchmarks/many_voices.py [--before] [--json]
@@ -58,17 +60,22 @@ def run(nv: int, scenario: str, seconds: float, repeats: int, table: bool) -> di
         fits0 = fresh_fits(bank)
         ctrl = base.copy()
         t = np.empty(n_blocks)
+        c = np.empty(n_blocks)
         for b in range(n_blocks):
             if scenario == "vibrato":
                 ph = 2.0 * math.pi * 5.5 * (b * BLOCK + tb) / FS
                 ctrl[:, K.C_DT, :] = dts[:, None] * 2.0 ** (20.0 * np.sin(ph)[None, :] / 1200.0)
             t0 = time.perf_counter()
+            c0 = time.thread_time()
             bank.process(BLOCK, ctrl)
+            c[b] = time.thread_time() - c0
             t[b] = time.perf_counter() - t0
         t /= dur
+        c /= dur
         runs.append(dict(median=float(np.median(t)), p99=float(np.percentile(t, 99)),
                          worst=float(t.max()), ns=float(t.mean() * dur / (BLOCK * nv) * 1e9),
-                         fits=fresh_fits(bank) - fits0))
+                         fits=fresh_fits(bank) - fits0, cpu_median=float(np.median(c)),
+                         cpu_p99=float(np.percentile(c, 99)), cpu_worst=float(c.max())))
     med = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
     med["worst_min"] = min(r["worst"] for r in runs)
     med["worst_max"] = max(r["worst"] for r in runs)
@@ -100,8 +107,9 @@ def main(argv=None):
                           f"{100 * r['median']:4.0f} %  p99 {100 * r['p99']:4.0f} %  worst "
                           f"{100 * r['worst']:4.0f} % [{100 * r['worst_min']:.0f}, "
                           f"{100 * r['worst_max']:.0f}]  {r['ns']:5.0f} ns/voice-sample "
-                          f"(x{r['ratio_to_baseline']:.1f} baseline)  fresh fits {r['fits']:.0f}",
-                          flush=True)
+                          f"(x{r['ratio_to_baseline']:.1f} baseline)  fresh fits {r['fits']:.0f}  |  "
+                          f"thread CPU: median {100 * r['cpu_median']:.0f} % p99 {100 * r['cpu_p99']:.0f} % "
+                          f"worst {100 * r['cpu_worst']:.0f} %", flush=True)
     if a.json:
         print(json.dumps(res))
 

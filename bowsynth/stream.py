@@ -247,6 +247,7 @@ class Performer:
         self.bank: VoiceBank | None = None
         self._order = np.zeros(0, dtype=np.int64)    # mixing order: channel, then string
         self._slips = []                             # (note serials, positions) per sub-block
+        self._rows = self._gains = None              # control rows and gains, reused
         for ch in sorted(self.plan):                 # the planned instruments' strings up front
             if 0 <= ch < 16 and ch != PERCUSSION:
                 self._pool(self.ch[ch])

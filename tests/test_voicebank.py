@@ -1,7 +1,9 @@
-"""VoiceBank: many exact voices in one kernel call, bit-identical to lone voices."""
+"""VoiceBank: many exact voices in one kernel call, bit-identical to lone voices; its fit
+tables and refit budget (deterministic, block-size invariant, passive entries, accuracy)."""
 import numpy as np
 import pytest
 
+from bowsynth import _kernels as K
 from bowsynth.engine import Voice, VoiceBank
 from bowsynth.errors import BowsynthError, ParameterError
 
@@ -70,8 +72,6 @@ def test_bank_errors_name_the_voice():
 
 
 # -- the fit table and the refit budget ------------------------------------------------------
-from bowsynth import _kernels as K  # noqa: E402
-
 TABLE = dict(fit_slots=4, refits=1, window=64)    # a budget that binds: 1 fresh fit per 64 samples
 
 
