@@ -55,9 +55,9 @@ import numpy as np
 from .errors import InputFileError, InstabilityError, ParameterError
 from .presets import load_preset
 from .voicepool import INSTRUMENTS, REACH, TOP_REACH, key_of
-from .validate import integer, number
+from .validate import choice, integer, number
 from .wavio import (MAX_SEED, Spool, apply_gain, atomic_outputs, check_json_target, check_target, db,
-                    json_writer, output_gain, write_wav)
+                    SUBTYPES, json_writer, output_gain, wav_max_frames, write_wav)
 
 DEFAULT_FS = 48000
 DEFAULT_TAIL_S = 10.0
@@ -405,6 +405,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     tail = number(tail, "tail", 0.0, 60.0, what="seconds")
     normalize = number(normalize, "normalize", -120.0, 0.0, what="sample peak in dBFS")
     block = integer(block, "block", 1, 1 << 20, what="samples")
+    choice(subtype, "subtype", SUBTYPES)
     if out is not None:
         integer(seed, "seed", 0, MAX_SEED, what="dither seed")
         check_target(out, overwrite)
@@ -416,22 +417,34 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     os_f = performance_oversampling(plan, info, fs)
     stream = MidiStream(fs, oversample=os_f, plan=plan, cmap=cm, notices=notices, fit_table=fit_table)
     import mido
-    for ch in sorted(plan):             # the file's end releases what is still held (and the pedal)
-        for cc in (64, 123):
-            stream.push(score.end_sample, mido.Message("control_change", channel=ch, control=cc, value=0),
-                        last=True)
-    if any(d.get("unterminated") for d in info.values()):
+    unterminated = any(d.get("unterminated") for d in info.values())
+    if unterminated:
         notices.append("notes without a note-off are released at the end of the file")
     lat = stream.latency
     ev = score.events
     last = score.end_sample
     cap = last + int(round(tail * fs))
+    # after the last note event only controllers, programs and the like remain: once every
+    # string is at rest they can make no sound, and the render ends there
+    notes_end = max((e[0] for e in ev if e[3].type in ("note_on", "note_off")), default=0)
+    must = last if unterminated else notes_end
+    limit = wav_max_frames(1 if mono else 2, subtype) - lat
+    if must >= limit:
+        raise InputFileError(f"{score.path}: the performance lasts at least {must / fs:.6g} s "
+                             f"({'a note is held to the end of the file' if unterminated else 'its last note'}); "
+                             f"a {'mono' if mono else 'stereo'} {subtype} WAV at {fs} Hz holds at most "
+                             f"{limit / fs:.6g} s")
     spool = Spool(out, 1 if mono else 2) if (out is not None and not keep_samples) else None
     with spool if spool is not None else contextlib.nullcontext():
         perf = stream.performer
         pieces, i, pos = [], 0, 0
         while True:
             n = block
+            if pos <= last < pos + n:   # the file's end releases what is still held (and the pedal)
+                for ch in sorted(plan):
+                    for c in (64, 123):
+                        stream.push(last, mido.Message("control_change", channel=ch, control=c, value=0),
+                                    last=True)
             msgs = []
             while i < len(ev) and ev[i][0] < pos + n:
                 msgs.append((ev[i][0] - pos, ev[i][3]))
@@ -453,6 +466,18 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
                 end = cap if q is None else min(cap, max(last + 1, -(-q // os_f)))
                 if pos >= end + lat:
                     break
+            elif pos >= notes_end + 1 and not unterminated:
+                q = perf.quiet_since()
+                if q is not None:
+                    end = max(notes_end + 1, -(-q // os_f))
+                    if pos >= end + lat:
+                        notices.append(f"{len(ev) - i} events after the last note, up to "
+                                       f"{last / fs:.6g} s, make no sound: the render ends at "
+                                       f"{end / fs:.6g} s")
+                        break
+            if pos + block >= limit + lat:
+                raise InputFileError(f"{score.path}: the performance (a note still sounding at "
+                                     f"{pos / fs:.6g} s) is longer than a {subtype} WAV can hold")
         if spool is None:
             y = np.concatenate(pieces)[lat:lat + end]
             peak_raw = float(np.max(np.abs(y))) if y.size else 0.0

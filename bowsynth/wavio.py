@@ -27,6 +27,14 @@ from .errors import BowsynthWarning, OutputFileError, ParameterError
 from .validate import clip, integer
 
 SUBTYPES = ("PCM_16", "PCM_24", "FLOAT")
+SAMPLE_BYTES = {"PCM_16": 2, "PCM_24": 3, "FLOAT": 4}
+WAV_MAX_DATA_BYTES = 2 ** 32 - 1 - 4096     # a RIFF chunk size is 32 bits (room for the header)
+
+
+def wav_max_frames(channels: int, subtype: str) -> int:
+    """The most frames a WAV file of this layout can hold (its sizes are 32-bit)."""
+    return WAV_MAX_DATA_BYTES // (channels * SAMPLE_BYTES[subtype])
+
 DEFAULT_SUBTYPE = "PCM_24"
 MAX_SEED = 2 ** 63 - 1
 

@@ -161,13 +161,25 @@ def midi_seed_file() -> bytes:
     return buf.getvalue()
 
 
+#: a mutant whose notes reach past this (a delta time mutated into hours) is a legitimately
+#: long performance (rendered at a few times real time, with progress): read, not rendered
+LONGEST_MUTANT_S = 120.0
+
+
 def check_midi_file(path: Path, tail: float = 0.05) -> str:
-    """'ok' or 'error' (a BowsynthError) for bowsynth.render_midi on ``path``; anything
-    else raises.  The tail is short so that a mutant stays cheap."""
-    from bowsynth.midi import render_midi
+    """'ok', 'error' (a BowsynthError) or 'long' (read, too long to render here: see
+    LONGEST_MUTANT_S) for bowsynth.render_midi on ``path``; anything else raises.  The tail
+    is short so that a mutant stays cheap."""
+    from bowsynth.midi import plan_instruments, read_midi, render_midi
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
+            score = read_midi(path)
+            notes_end = max((e[0] for e in score.events if e[3].type in ("note_on", "note_off")),
+                            default=0)
+            held = any(d.get("unterminated") for d in plan_instruments(score, None)[1].values())
+            if max(notes_end, score.end_sample if held else 0) > LONGEST_MUTANT_S * score.fs:
+                return "long"
             r = render_midi(path, tail=tail)
         except BowsynthError:
             return "error"

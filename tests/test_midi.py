@@ -269,6 +269,32 @@ def test_tails_end_and_the_cap_holds(tmp_path):
     assert r2.info["duration_s"] == pytest.approx(0.55, abs=1.0 / FS)
 
 
+def test_events_after_the_last_note_make_no_sound_and_no_hours_of_silence(tmp_path):
+    """A program change 3.7 hours after the last note (a fuzzed file that rendered for minutes):
+    once every string is at rest nothing after the last note can sound; the render ends there,
+    with a notice.  Under the sustain pedal the note goes on until the pedal is lifted."""
+    tr = [(0, prog(40)), (0, on(62)), (480, off(62)), (480 * 2 * 13000, prog(41))]
+    r = render_midi(midi_file(tmp_path / "late.mid", [tr]))
+    assert 0.5 < r.info["duration_s"] < 2.0
+    assert any("1 events after the last note, up to 13000.5 s, make no sound" in m for m in r.notices)
+    tr = [(0, prog(40)), (0, cc(64, 127)), (0, on(62)), (480, off(62)), (480 * 3, cc(64, 0)),
+          (480 * 20, prog(41))]
+    r = render_midi(midi_file(tmp_path / "pedal.mid", [tr]), tail=0.2)
+    assert r.notes[0]["release_s"] == pytest.approx(2.0, abs=1e-12)
+    assert 2.0 < r.info["duration_s"] < 3.5
+
+
+def test_a_performance_longer_than_a_wav_is_refused_before_the_render(tmp_path, capsys):
+    """The last note at 5 hours: a stereo 24-bit WAV at 48 kHz holds 4.14 h (32-bit sizes)."""
+    tr = [(0, prog(40)), (0, on(62)), (480, off(62)), (480 * 2 * 18000, on(64)), (480, off(64))]
+    p = midi_file(tmp_path / "long.mid", [tr])
+    with pytest.raises(InputFileError, match="lasts at least 18001 s .* holds at most 14913"):
+        render_midi(p)
+    rc, _, err = run_cli(["midi", str(p)], capsys)
+    assert rc == 2 and err.count("\n") == 1
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["long.mid"]
+
+
 @pytest.mark.parametrize("fit_table", [True, False])
 def test_stream_is_block_size_invariant_and_deterministic(fit_table):
     rng = np.random.default_rng(1)

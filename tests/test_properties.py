@@ -87,4 +87,4 @@ def test_mutated_midi_files_render_or_fail_cleanly(tmp_path_factory, seed):
     data = mutate_bytes(midi_seed_file(), rng)
     path = tmp_path_factory.mktemp("m") / "mutant.mid"
     path.write_bytes(data)
-    assert check_midi_file(path) in ("ok", "error")
+    assert check_midi_file(path) in ("ok", "error", "long")
