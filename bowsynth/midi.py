@@ -54,7 +54,7 @@ import numpy as np
 
 from .errors import InputFileError, InstabilityError, ParameterError
 from .presets import load_preset
-from .voicepool import INSTRUMENTS, REACH, TOP_REACH, key_of
+from .instruments import INSTRUMENTS, REACH, TOP_REACH, key_of
 from .validate import choice, integer, number
 from .wavio import (MAX_SEED, Spool, apply_gain, atomic_outputs, check_json_target, check_target, db,
                     SUBTYPES, json_writer, output_gain, wav_max_frames, write_wav)

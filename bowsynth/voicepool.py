@@ -54,19 +54,9 @@ import numpy as np
 
 from . import _kernels as K
 from .engine import line_sizes
+from .instruments import INSTRUMENTS, MIN_SEMIS, REACH, SLUR_REACH, TOP_REACH, key_of
 from .presets import load_preset
 
-#: instrument -> strings, low to high: (name, preset, semitones above the preset's note)
-INSTRUMENTS = {
-    "violin": (("G3", "violin_g", 0), ("D4", "violin_d", 0), ("A4", "violin_a", 0), ("E5", "violin_e", 0)),
-    "viola": (("C3", "viola_c", 0), ("G3", "viola_c", 7), ("D4", "viola_c", 14), ("A4", "viola_c", 21)),
-    "cello": (("C2", "cello_c", 0), ("G2", "cello_c", 7), ("D3", "cello_a", -7), ("A3", "cello_a", 0)),
-    "bass": (("E1", "bass_e", 0), ("A1", "bass_e", 5), ("D2", "bass_e", 10), ("G2", "bass_e", 15)),
-}
-REACH = 24          # semitones above the open string a lower string plays
-TOP_REACH = 36      # the top string
-SLUR_REACH = 7      # a slur stays on its string within one hand position
-MIN_SEMIS = -12.0   # lowest transposition of a string the delay lines hold (pitch bend down)
 
 # ramped controls of a string
 R_V0, R_MU, R_XI, R_SEMI, R_VDEPTH, R_VRATE, R_GL, R_GR, N_RAMP = range(9)
@@ -243,11 +233,6 @@ def performance_ring(fs_internal: float) -> int:
             longest = 2.0 / (math.sqrt(1.0 - beta ** 2) * 2.0 * f_lo / fs_internal) + 8.0
             ring = max(ring, line_sizes(longest, beta)[1])
     return ring
-
-
-def key_of(f_hz: float) -> float:
-    """MIDI key (A4 = 69 = 440 Hz, fractional) of a frequency."""
-    return 69.0 + 12.0 * math.log2(f_hz / 440.0)
 
 
 class StringVoice:

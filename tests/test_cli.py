@@ -31,6 +31,16 @@ def test_presets_listing(capsys):
     assert rc == 0 and "c = " in out and "v0/mu" in out
 
 
+def test_commands_without_the_engine_do_not_load_numba():
+    """The parser of every command and `bowsynth presets` start without numba (issue 10:
+    `presets` took 0.62 s, half of it numba, because the MIDI command's module imported the
+    engine for its instrument tables)."""
+    code = ("import sys; from bowsynth.cli import build_parser, main; build_parser(); "
+            "rc = main(['presets']); print(rc, 'numba' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.split("\n")[-2] == "0 False", r.stdout
+
+
 def test_render_writes_wav_and_sidecar(tmp_path, capsys):
     out = tmp_path / "note.wav"
     rc, so, err = run(["render", "--preset", "violin_a", "--duration", "0.4", "--fs", "44100",
