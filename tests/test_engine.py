@@ -1,5 +1,7 @@
 """The engine: the exact delay model and the ROM at audio rate, tested against
 references the engine did not compute (bowsynth.reference, bowsynth.friction)."""
+import math
+
 import numpy as np
 import pytest
 
@@ -271,6 +273,64 @@ def test_rom_event_times_converge_at_order_4(law, vc, Gamma):
         err.append(np.max(np.abs(e["time"] - ref["time"])))
     order = np.log2(err[0] / err[1])
     assert err[0] < 3e-6 and order > 3.5, (err, order)
+
+
+def _rom_reference_events(mu, v0, xi, beta, r, vc, T):
+    """The section-5 ROM at Gamma = 0 with hyperbolic friction, written out here and
+    integrated phase by phase by scipy's DOP853 (rtol 1e-13) with its own event location:
+    stick until |w| = d, slip until w = g_min (the fold, or d without one), McIntyre-Woodhouse
+    branch choice.  State (ybar1, ybar2, kappatilde), w = v0 - s1 ybar2 + kappatilde."""
+    from scipy.integrate import solve_ivp
+    s1 = math.sin(math.pi * xi)
+    d = mu * math.acos(beta) / (math.pi * math.sqrt(1 - beta * beta))
+    k = d * (1 - r) * vc
+    hs = math.sqrt(k) - vc if k > vc * vc else 0.0
+
+    def phi(h):
+        return r + (1 - r) * vc / (vc + h)
+    gmin = hs + d * phi(hs)
+
+    def lam(y, br):
+        w = v0 - s1 * y[1] + y[2]
+        if br == 0:
+            return w / d
+        b, c = vc + d * r - br * w, vc * (d - br * w)       # (h + vc)(h + d r - w) + d (1-r) vc = 0
+        return br * phi(max(0.5 * (-b + math.sqrt(max(b * b - 4 * c, 0.0))), hs))
+
+    def rhs(t, y, br):
+        lm = lam(y, br)
+        return [y[1], -(math.pi ** 2 * y[0] - 2 * mu * lm * s1 + 2 * beta * math.pi * y[1]),
+                -2 * math.pi * beta * (y[2] - d * lm)]
+
+    def end(t, y, br):
+        w = v0 - s1 * y[1] + y[2]
+        return d - abs(w) if br == 0 else br * w - gmin
+    end.terminal, end.direction = True, -1
+    t, y, br, times, kinds = 0.0, np.zeros(3), 0, [], []
+    while True:
+        sol = solve_ivp(rhs, (t, T), y, method="DOP853", rtol=1e-13, atol=1e-15, events=end, args=(br,))
+        if sol.status != 1:
+            return np.array(times), kinds
+        t, y = sol.t_events[0][0], sol.y_events[0][0]
+        times.append(t)
+        kinds.append("slip" if br == 0 else "stick")
+        br = (1 if v0 - s1 * y[1] + y[2] > 0 else -1) if br == 0 else 0
+
+
+@pytest.mark.parametrize("vc", [0.05, 0.5])     # slip ends at a fold / at h = 0
+def test_rom_event_times_against_an_independent_integration(vc):
+    """The engine's rom against scipy's DOP853 on the same equations (an integrator and an
+    event location bowsynth did not write): every switch of 40 time units from rest.
+    Measured at dt = 1/40, 1/80, 1/160: 1.0e-6, 7.3e-8, 4.8e-9 (vc = 0.05), 6.1e-7, 3.7e-8,
+    2.3e-9 (vc = 0.5), the self-convergence figures: the engine converges to the solution."""
+    ref_t, ref_k = _rom_reference_events(0.8, 0.1, 0.2, 0.05, 0.5, vc, 40.0)
+    p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.05, friction={"law": "hyperbolic", "ratio": 0.5, "vc": vc})
+    err = []
+    for dt in (1 / 40, 1 / 80):
+        e = simulate("rom", p, 40.0, dt=dt, outputs=["friction"], block_size=4096).events
+        assert list(e["kind"]) == ref_k and len(ref_k) >= 12
+        err.append(np.max(np.abs(e["time"] - ref_t)))
+    assert err[0] < 2e-6 and np.log2(err[0] / err[1]) > 3.5, err
 
 
 def test_rom_plays_an_instrument_preset():
