@@ -61,6 +61,9 @@ from .wavio import (MAX_SEED, Spool, apply_gain, atomic_outputs, check_json_targ
 
 DEFAULT_FS = 48000
 DEFAULT_TAIL_S = 10.0
+#: silence after the last sound that is kept (the file's closing rests, for aligning stems);
+#: a file whose events run on longer than this after every string is at rest ends there
+SILENT_END_S = 60.0
 BLOCK = 1024                      # output samples per stream block in render_midi
 FIXED_PROGRAMS = {40: "violin", 41: "viola", 42: "cello", 43: "bass"}
 STRING_PROGRAMS = {44, 45, 48, 49, 50, 51, 110}
@@ -470,7 +473,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
                 q = perf.quiet_since()
                 if q is not None:
                     end = max(notes_end + 1, -(-q // os_f))
-                    if pos >= end + lat:
+                    if pos >= end + lat and last - end > SILENT_END_S * fs:
                         notices.append(f"{len(ev) - i} events after the last note, up to "
                                        f"{last / fs:.6g} s, make no sound: the render ends at "
                                        f"{end / fs:.6g} s")

@@ -271,17 +271,22 @@ def test_tails_end_and_the_cap_holds(tmp_path):
 
 def test_events_after_the_last_note_make_no_sound_and_no_hours_of_silence(tmp_path):
     """A program change 3.7 hours after the last note (a fuzzed file that rendered for minutes):
-    once every string is at rest nothing after the last note can sound; the render ends there,
-    with a notice.  Under the sustain pedal the note goes on until the pedal is lifted."""
+    once every string is at rest nothing after the last note can sound; when the file goes on
+    for more than SILENT_END_S after that, the render ends there, with a notice.  Under the
+    sustain pedal the note goes on until the pedal is lifted."""
     tr = [(0, prog(40)), (0, on(62)), (480, off(62)), (480 * 2 * 13000, prog(41))]
     r = render_midi(midi_file(tmp_path / "late.mid", [tr]))
     assert 0.5 < r.info["duration_s"] < 2.0
     assert any("1 events after the last note, up to 13000.5 s, make no sound" in m for m in r.notices)
     tr = [(0, prog(40)), (0, cc(64, 127)), (0, on(62)), (480, off(62)), (480 * 3, cc(64, 0)),
-          (480 * 20, prog(41))]
+          (480 * 2 * 70, prog(41))]
     r = render_midi(midi_file(tmp_path / "pedal.mid", [tr]), tail=0.2)
     assert r.notes[0]["release_s"] == pytest.approx(2.0, abs=1e-12)
     assert 2.0 < r.info["duration_s"] < 3.5
+    # the closing rests of a file (4 s after the last note-off at 0.5 s) are kept
+    tr = [(0, prog(40)), (0, on(62)), (480, off(62)), (480 * 8, cc(121, 0))]
+    r = render_midi(midi_file(tmp_path / "rests.mid", [tr]), tail=0.2)
+    assert r.info["duration_s"] == pytest.approx(4.5, abs=2.0 / FS)
 
 
 def test_a_performance_longer_than_a_wav_is_refused_before_the_render(tmp_path, capsys):
