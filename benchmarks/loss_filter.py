@@ -35,10 +35,11 @@ def line_gain(taps, xi_, q, th):
     return K.line_gain(taps, q, xi_[K.XI_MB + q], xi_[K.XI_NBOXB + q], th)
 
 
-def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90)):
+def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90), lines=None):
+    """Decay-rate ratio per harmonic k; ``lines``: the fitted (taps, xi_) if already at hand."""
     om = math.sqrt(1 - beta ** 2)
     dt = 2 * f0 / fs
-    taps, xi_ = fitted_lines(beta, xi, dt)
+    taps, xi_ = fitted_lines(beta, xi, dt) if lines is None else lines
     out = []
     for k in ks:
         th = k * math.pi * om * dt
@@ -52,9 +53,9 @@ def grid(f0=220.0, fs=48000.0):
     print("beta   xi    max|ratio-1| k<=10  k<=30  worst k  max gain bridge, nut line")
     for beta in (0.003, 0.01, 0.03, 0.1):
         for xi in (0.08, 0.13, 0.2, 0.3, 0.4):
-            ks, r = ratios(beta, xi, f0, fs, ks=range(1, 31))
-            e = np.abs(np.array(r) - 1.0)
             taps, xi_ = fitted_lines(beta, xi, dt)
+            ks, r = ratios(beta, xi, f0, fs, ks=range(1, 31), lines=(taps, xi_))
+            e = np.abs(np.array(r) - 1.0)
             g = [max(abs(line_gain(taps, xi_, q, th)) for th in np.linspace(0.0, math.pi, 4000))
                  for q in (0, 1)]
             print(f"{beta:<6g} {xi:<5g} {e[:10].max():17.3f} {e.max():6.3f} {int(np.argmax(e)) + 1:8d}"

@@ -2081,24 +2081,15 @@ def rom_has_fold(br, law, cf, y1):
 
 
 @njit(cache=CACHE, _nrt=False)
-def rom_zone_event(y, br, v0, law, cf):
+def rom_zone_event(y, lam, br, v0, law, cf):
     """Positive outside a fold's zone on a folding slip branch, <= 0 inside it: the branch's
-    slope 1 + d_pm phi'(x) at the state's slip velocity x minus ROM_FOLD_ZONE (for Gamma = 0
-    the same sign as br w - g_zone, linear in the state)."""
-    w = v0 - cf[CF_S1] * y[1] + y[2]
-    if cf[CF_GAMMA] == 0.0:
-        return br * w - cf[CF_GZONE]
-    x = rom_slip_h(w, y[0], br, law, cf)
-    F, dF = rom_slip_residual(x, w, y[0], br, law, cf)
-    return dF - ROM_FOLD_ZONE
-
-
-@njit(cache=CACHE, _nrt=False)
-def rom_zone_event_at(y, lam, br, v0, law, cf):
-    """rom_zone_event given the state's slaved lambda (the slip velocity from phi's inverse,
-    no root solve)."""
+    slope 1 + d_pm phi'(x) minus ROM_FOLD_ZONE, x from phi's inverse of the state's slaved
+    lambda (``lam``; nan: not known yet, then slaved here).  For Gamma = 0 the same sign as
+    br w - g_zone, linear in the state, and lambda is not needed."""
     if cf[CF_GAMMA] == 0.0:
         return br * (v0 - cf[CF_S1] * y[1] + y[2]) - cf[CF_GZONE]
+    if lam != lam:
+        lam = rom_lambda(y, br, v0, law, cf)
     r = cf[CF_R]
     vc = cf[CF_VC]
     a = abs(lam) - r
@@ -2179,7 +2170,7 @@ def rom_fold_advance(y, br, v0, law, cf, span, hsub, enter, fx):
         Fx0 = rom_fold_rhs(x0, Y0, br, law, cf, dy, d0)
         if Fx0 <= 0.0:
             return done, 1                # at the fold (to rounding)
-        if not (d0[0] < 0.0 and ((enter and n == 0) or rom_zone_event(y, br, v0, law, cf) <= 0.0)):
+        if not (d0[0] < 0.0 and ((enter and n == 0) or Fx0 <= ROM_FOLD_ZONE)):
             return done, -1               # moving away from the fold, or left the zone
         if cf[CF_GAMMA] == 0.0:
             xf_ = cf[CF_HSTAR]
@@ -2599,7 +2590,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                 inside = False
                 fold = rom_has_fold(br, law, cf, y[0])
                 lam_y = rom_rhs(y, br, v0, law, cf, k1)
-                ze = rom_zone_event_at(y, lam_y, br, v0, law, cf) if fold else 1.0
+                ze = rom_zone_event(y, lam_y, br, v0, law, cf) if fold else 1.0
                 if fold and (to_x or ze <= 0.0):
                     # near the fold: integrate in the slip velocity (rom_fold_advance)
                     adv, st = rom_fold_advance(y, br, v0, law, cf, hs - tau, hs, to_x, fx)
@@ -2620,7 +2611,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                     if tau >= hs:
                         break
                     lam_y = rom_rhs(y, br, v0, law, cf, k1)
-                    ze = rom_zone_event_at(y, lam_y, br, v0, law, cf)
+                    ze = rom_zone_event(y, lam_y, br, v0, law, cf)
                 step = hs - tau
                 linear = rom_is_linear(br, law, cf)
                 if linear:
@@ -2642,7 +2633,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                 zone = fold and ze > 0.0 and not inside
                 if zone:
                     ea = ze
-                    eb = rom_zone_event(ynew, br, v0, law, cf)
+                    eb = rom_zone_event(ynew, math.nan, br, v0, law, cf)
                 else:
                     ea = rom_event(y, br, v0, law, cf)
                     eb = rom_event(ynew, br, v0, law, cf)
@@ -2664,7 +2655,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
                     for i in range(3):
                         yh[i] = h00 * y[i] + h10 * step * k1[i] + h01 * ynew[i] + h11 * step * f1[i]
                     if zone:
-                        eu = rom_zone_event(yh, br, v0, law, cf)
+                        eu = rom_zone_event(yh, math.nan, br, v0, law, cf)
                     else:
                         eu = rom_event(yh, br, v0, law, cf)
                     if eu <= 0.0:

@@ -414,10 +414,10 @@ class VoiceBank:
                 view = getattr(self, k)[i]
                 view[:, :a.shape[1]] = a
                 setattr(v, k, view)
+            for k in ("xf", "xi", "cells", "work", "cidx"):
+                getattr(self, k)[i] = getattr(v, k)
             for k in ("xf", "xi", "cells", "work", "cidx", "ftab", "fkey", "fint"):
-                if k not in ("ftab", "fkey", "fint"):
-                    getattr(self, k)[i] = getattr(v, k)
-                setattr(v, k, getattr(self, k)[i])
+                setattr(v, k, getattr(self, k)[i])       # the fit table was filled in place
         self.voices = voices
         self.law = np.array([v.law for v in voices], dtype=np.int64)
         self.mmax = np.array([v.mmax for v in voices], dtype=np.int64)

@@ -85,6 +85,11 @@ class Score:
     events: list
     end_sample: int                 # the last event's sample (any event, end-of-track included)
 
+    @property
+    def last_note_sample(self) -> int:
+        """The sample of the last note-on or note-off (0 without notes)."""
+        return max((e[0] for e in self.events if e[3].type in ("note_on", "note_off")), default=0)
+
 
 def _tempo_map(tempos: list, tpb: int) -> list:
     segs = [(0, Fraction(0), 500000)]
@@ -429,7 +434,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     cap = last + int(round(tail * fs))
     # after the last note event only controllers, programs and the like remain: once every
     # string is at rest they can make no sound, and the render ends there
-    notes_end = max((e[0] for e in ev if e[3].type in ("note_on", "note_off")), default=0)
+    notes_end = score.last_note_sample
     must = last if unterminated else notes_end
     limit = wav_max_frames(1 if mono else 2, subtype) - lat
     if must >= limit:

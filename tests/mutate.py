@@ -175,10 +175,8 @@ def check_midi_file(path: Path, tail: float = 0.05) -> str:
         warnings.simplefilter("ignore")
         try:
             score = read_midi(path)
-            notes_end = max((e[0] for e in score.events if e[3].type in ("note_on", "note_off")),
-                            default=0)
             held = any(d.get("unterminated") for d in plan_instruments(score, None)[1].values())
-            if max(notes_end, score.end_sample if held else 0) > LONGEST_MUTANT_S * score.fs:
+            if max(score.last_note_sample, score.end_sample if held else 0) > LONGEST_MUTANT_S * score.fs:
                 return "long"
             r = render_midi(path, tail=tail)
         except BowsynthError:
