@@ -69,7 +69,8 @@ L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_SIG, L_ROWS = 0, 1, 2, 3, 4, 5, 6, 7
 # line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q
 T_BOXR, T_BOXH, T_ROWS = 3, 4, 7
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
-MAX_BOXES = 16
+NUT_RING = 1.0 / 48.0   # time: ring width of the nut line's staircase (the round trip's fit)
+MAX_BOXES = 64
 T_CORE = 0.25      # time: longest core of the loss kernel (taps), the rest is boxes
 A_TINY = 1e-15     # samples: a loss kernel narrower than this is the identity (it differs from
                    # it by ~A_TINY; below ~3e-17 1 - exp(-a pi) rounds to 0 and the Poisson
@@ -599,7 +600,7 @@ def passive_on_grid(taps, q, m, nbox, th0, h, npts, work):
 
 
 @njit(cache=CACHE, _nrt=False)
-def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work):
+def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work, ring, rmax):
     """Loss filter of line q (0 bridge, 1 nut): the Poisson kernel of its own path.
 
     The string's modal damping makes a travelling component of frequency w
@@ -608,25 +609,24 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work):
     its own path's kernel and a corner reaching the bow from either side is
     rounded by the path it travelled.  The kernel is core taps (band-limited
     Poisson samples for |t| < t_c = min(4 a, T_CORE)) plus a staircase of
-    boxes with real radii, geometric (ratio ~BOX_RATIO) from t_c to 0.85 of
-    the line's delay, whose levels are the kernel's mean over each ring (the
-    1/t^2 tail that the modal damping's |w| law needs at the low harmonics).
-    t_c and the radii are fixed in time, not in samples, so a finer step only
-    samples the same kernel more finely: results converge under step
-    refinement.  Two conditions are then made exact: the gain at DC is 1 (the
-    Poisson kernel loses nothing at w = 0, and each line needs exactly that:
-    the static shape under a constant bow force is a pair of DC waves on each
-    side of the bow, and any DC loss in one line moves their equilibrium,
-    while a gain above 1 makes it drift), and the gain at the fundamental
-    theta1 is ``target1``.  Truncating the tail at the delay leaves both a
-    hair off; the kernel is rescaled and its widest box adjusted (a 2x2
-    solve).  Each line must stay passive (kernel_is_passive): on a short line
-    with heavy damping the correction would break that (gains up to 3.5 were
-    found); then the Poisson staircase, which is non-negative and so has gain
-    <= 1 everywhere, is only scaled to DC gain 1, as is a core without room
-    for boxes.  Returns the gain at theta1, or -1.0 when the delay is too short.
+    boxes with real radii out to 0.85 of the line's delay (and at most
+    ``rmax`` samples), whose levels are the kernel's mean over each ring (the
+    1/t^2 tail that the modal damping's |w| law needs at the low harmonics):
+    geometric radii (ratio ~BOX_RATIO) when ``ring`` = 0, else rings of
+    width ~``ring`` samples (the nut line, whose levels fit_round_trip then
+    refits).  t_c and the radii are fixed in time, not in samples, so a finer
+    step only samples the same kernel more finely: results converge under step
+    refinement.  The gain at DC is made exactly 1 (the Poisson kernel loses
+    nothing at w = 0, and each line needs exactly that: the static shape under
+    a constant bow force is a pair of DC waves on each side of the bow, and
+    any DC loss in one line moves their equilibrium, while a gain above 1
+    makes it drift).  With ``target1`` > 0 the gain at the fundamental theta1
+    is made ``target1`` as well (a 2x2 solve with the widest box), when that
+    keeps the line passive (kernel_is_passive); the staircase itself is
+    non-negative and so passive.  Returns the gain at theta1, or -1.0 when
+    the delay is too short.
     """
-    reach = min(0.85 * delay, math.floor(delay) - 6.0)   # fixed in time where the delay allows
+    reach = min(0.85 * delay, math.floor(delay) - 6.0, rmax)   # fixed in time where the delay allows
     r0 = max(min(4.0 * a, T_CORE / dt), 2.5)          # core edge, samples
     mc = min(int(math.floor(r0 - 0.5)), mmax, int(math.floor(delay)) - 4)
     if mc < 0:
@@ -636,10 +636,16 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work):
     hrow = T_BOXH + 2 * q
     nbox = 0
     if reach >= r0 + 2.0:
-        nbox = min(MAX_BOXES, max(1, int(math.ceil(math.log(reach / r0) / math.log(BOX_RATIO)))))
+        if ring > 0.0:
+            nbox = min(MAX_BOXES, max(1, int(round((reach - r0) / max(ring, 1.0)))))
+        else:
+            nbox = min(MAX_BOXES, max(1, int(math.ceil(math.log(reach / r0) / math.log(BOX_RATIO)))))
         prev = r0
         for b in range(1, nbox + 1):
-            rad = r0 * (reach / r0) ** (b / nbox)
+            if ring > 0.0:
+                rad = r0 + (reach - r0) * b / nbox
+            else:
+                rad = r0 * (reach / r0) ** (b / nbox)
             taps[rrow, b - 1] = rad - 0.5        # a box of real half-width rr covers |t| < rr + 1/2
             taps[hrow, b - 1] = poisson_mass(a, prev, rad) / (rad - prev)
             prev = rad
@@ -650,7 +656,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work):
     for j in range(-mc, mc + 1):
         taps[q, j + mc] = poisson_bl(a, j) - first
     h0 = line_gain(taps, q, mc, nbox, 0.0)
-    if nbox > 0:
+    if nbox > 0 and target1 > 0.0:
         # alpha * kernel + delta * widest box: DC gain 1, gain target1 at theta1
         h1 = line_gain(taps, q, mc, nbox, theta1)
         g0 = box_gain(taps[rrow, nbox - 1], 0.0)
@@ -685,109 +691,228 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work):
     return line_gain(taps, q, mc, nbox, theta1)
 
 
-N_FIT = 32          # harmonics 0 .. N_FIT - 1 fitted by the nut line's boxes
+N_FIT = 31          # harmonics 0 .. N_FIT - 1 fitted by the long line's staircase
+FIT_RIDGES = tuple(10.0 ** (-9.0 + 0.5 * i) for i in range(17))   # ridge weights of the fit
 # rows of the exact model's scratch array (shape W_SHAPE): the loss fit's matrices and
 # vectors, the step's breakpoints (no allocation inside the kernels: they run without NRT)
+W_LS = N_FIT + MAX_BOXES + 1          # rows of the fit's stacked least-squares system
 W_A = 0
 W_M = W_A + N_FIT
-W_R, W_WT, W_RHS, W_X, W_BPS, W_PASS = (W_M + MAX_BOXES + 1 + k for k in range(6))
+W_R, W_WT, W_RHS, W_X, W_X0, W_SC, W_BPS, W_PASS = (W_M + W_LS + k for k in range(8))
 # (W_PASS: 8 rows of per-box rotation state for passive_on_grid)
-W_SHAPE = (W_PASS + 8, max(N_FIT, MAX_BOXES + 1, 16))
+W_SHAPE = (W_PASS + 8, W_LS)
 LOSS_REFIT = 1e-2   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
 @njit(cache=CACHE, _nrt=False)
-def fit_round_trip(a, theta1, taps, xi_, work):
-    """Refit the nut line's core scale and box heights so that the round trip
-    (bridge line x nut line) has the Poisson gain exp(-a k theta1) at the
-    harmonics k = 0 .. N_FIT - 1.
+def ring_gain(taps, q, b, theta):
+    """Gain of ring b of line q's staircase (unit level on rad_{b-1} <= |t| < rad_b)."""
+    g = box_gain(taps[T_BOXR + 2 * q, b], theta)
+    if b > 0:
+        g -= box_gain(taps[T_BOXR + 2 * q, b - 1], theta)
+    return g
 
-    The bridge line is short: its own kernel, truncated at its delay with DC
-    gain 1, cannot follow the |w| law below its first resonance (its decay
-    rates at harmonics 2-10 come out 1.4-2x too high).  The nut line's boxes
-    reach far enough to put that right.  Weighted least squares on the
-    corrections (DC and the fundamental weighted 100x, so they stay exact to
-    ~1e-6, then DC exactly) with a small Tikhonov term toward the Poisson
-    staircase.  Harmonics beyond N_FIT keep the Poisson core's own gains.
-    Returns False when the fitted filter is not passive (kernel_is_passive;
-    the caller then keeps the line's own kernel).
+
+@njit(cache=CACHE, _nrt=False)
+def levels_to_heights(taps, q, x, nb):
+    """Box heights of line q from the fit's ring levels x[1 .. nb] (level differences)."""
+    for b in range(nb):
+        nxt = x[b + 2] if b + 1 < nb else 0.0
+        taps[T_BOXH + 2 * q, b] = x[b + 1] - nxt
+
+
+@njit(cache=CACHE, _nrt=False)
+def fit_round_trip(a, aq, theta1, taps, q, xi_, work):
+    """Refit line q's core scale and ring levels so that the round trip
+    (bridge line x nut line) has the modal string's gain exp(-a k theta1) at the
+    harmonics k = 0 .. N_FIT - 1 (a: the round trip's Poisson half-width, samples).
+
+    q is the longer line (the nut line for xi < 1/2).  The other line is
+    short: its own kernel, truncated at its delay with DC gain 1, cannot
+    follow the |w| law below its first resonance (its cusp at w = 0 is cut
+    off; it loses 1-16 % too little at the low harmonics).  Its kernel is left
+    as it is, and line q, whose rings of width NUT_RING reach out to half the
+    fundamental's period (beyond it a kernel only repeats what the harmonics
+    see), takes the round trip: its gain at harmonic k must be
+    exp(-a k theta1) / H_short(k).  The exact kernel with those gains, the
+    periodic function of the period 2 pi / theta1, is positive everywhere, so
+    the target is reachable by a passive nut line.  Weighted least squares on
+    the gains, each harmonic weighted by the inverse of its decay per round
+    trip (so the residual is the relative error of the decay rate; floor 1e-3),
+    DC 1e4, with a ridge term toward a prior (levels relative to its first
+    ring): the core as line_loss made it and the rings at the means of g*, so
+    that what the harmonics leave free follows the same kernel at every step
+    (results converge under step refinement; without it the free directions
+    were rounding noise), tried at FIT_RIDGES in turn until the line is passive
+    (kernel_is_passive); then DC exactly 1 (the widest box takes the last
+    ~1e-8).  Harmonics beyond N_FIT keep what the fit leaves (measured in
+    benchmarks/loss_filter.py).  Returns False when no ridge gives a passive
+    filter (the caller then keeps the line's own kernel).  A harmonic at which the
+    short line alone is already as lossy as the round trip is left out.
     """
-    mb = xi_[XI_MB]
-    nbb = xi_[XI_NBOXB]
-    mn = xi_[XI_MN]
-    nb = xi_[XI_NBOXN]
+    o = 1 - q
+    mb = xi_[XI_MB + o]
+    nbb = xi_[XI_NBOXB + o]
+    mn = xi_[XI_MB + q]
+    nb = xi_[XI_NBOXB + q]
+    hrow = T_BOXH + 2 * q
     if nb == 0:
         return True
     nu = nb + 1
-    kf = N_FIT
-    if kf * theta1 > 0.9 * math.pi:
-        kf = max(2, int(0.9 * math.pi / theta1))
+    kf = min(N_FIT, int(0.95 * math.pi / theta1) + 1)
     A = work[W_A:W_A + kf, :nu]
     r = work[W_R, :kf]
     wt = work[W_WT, :kf]
-    wt[:] = 1.0
-    wt[0] = 100.0
-    if kf > 1:
-        wt[1] = 100.0
+    x0 = work[W_X0, :nu]
+    sc = work[W_SC, :nu]
     for k in range(kf):
         th = k * theta1
-        gb = line_gain(taps, 0, mb, nbb, th)
+        gb = line_gain(taps, o, mb, nbb, th)
         core = 0.0
         for j in range(-mn, mn + 1):
-            core += taps[1, j + mn] * math.cos(th * j)
+            core += taps[q, j + mn] * math.cos(th * j)
         A[k, 0] = core
-        hn = core
         for b in range(nb):
-            g = box_gain(taps[T_BOXR + 2, b], th) / box_gain(taps[T_BOXR + 2, b], 0.0)
-            A[k, b + 1] = g
-            hn += taps[T_BOXH + 2, b] * box_gain(taps[T_BOXR + 2, b], 0.0) * g
-        r[k] = math.exp(-a * th) / gb - hn
-    M = work[W_M:W_M + nu, :nu]
-    rhs = work[W_RHS, :nu]
+            A[k, b + 1] = ring_gain(taps, q, b, th)
+        target = math.exp(-a * th)
+        if abs(gb) <= target:
+            # the short line alone is already as lossy as the round trip (its staircase's
+            # leakage at a heavily damped high harmonic): no passive gain of line q meets it
+            r[k] = 0.0
+            wt[k] = 0.0
+        else:
+            r[k] = target / gb
+            wt[k] = 1e4 if k == 0 else 1.0 / max(abs(r[k]) * a * th, 1e-3)
+    # the prior: the core as it is, the rings at the means of the periodic kernel g* whose
+    # Fourier coefficients are the targets (k < kf; above, line q's own Poisson gains
+    # continued from the last fitted harmonic)
+    rho = 1.0
+    for k in range(kf - 1, 0, -1):
+        if wt[k] > 0.0:
+            rho = r[k] * math.exp(aq * k * theta1)
+            break
+    kall = int(math.pi / theta1)
+    # sum_k c_k sin(k theta1 e) / (k theta1) at every ring edge e, sin(k x) by Chebyshev's
+    # recurrence sin((k + 1) x) = 2 cos(x) sin(k x) - sin((k - 1) x) (rows of the passivity
+    # grid's scratch, free until the first attempt)
+    edge = work[W_PASS, :nb + 1]
+    s_prev = work[W_PASS + 1, :nb + 1]
+    s_cur = work[W_PASS + 2, :nb + 1]
+    twoc = work[W_PASS + 3, :nb + 1]
+    acc = work[W_PASS + 4, :nb + 1]
+    edge[0] = xi_[XI_MB + q] + 0.5
+    for b in range(nb):
+        edge[b + 1] = taps[T_BOXR + 2 * q, b] + 0.5
+    for i in range(nb + 1):
+        x_ = theta1 * edge[i]
+        s_prev[i] = 0.0
+        s_cur[i] = math.sin(x_)
+        twoc[i] = 2.0 * math.cos(x_)
+        acc[i] = edge[i]                      # k = 0: c_0 = 1, times e
+    for k in range(1, kall + 1):
+        ck = r[k] if (k < kf and wt[k] > 0.0) else rho * math.exp(-aq * k * theta1)
+        if ck < 1e-13 and k >= kf:
+            break
+        f = 2.0 * ck / (k * theta1)
+        for i in range(nb + 1):
+            acc[i] += f * s_cur[i]
+            nxt = twoc[i] * s_cur[i] - s_prev[i]
+            s_prev[i] = s_cur[i]
+            s_cur[i] = nxt
+    x0[0] = 1.0
+    for b in range(nb):
+        x0[b + 1] = (acc[b + 1] - acc[b]) / (edge[b + 1] - edge[b]) * theta1 / (2.0 * math.pi)
+    sc[0] = 1.0
+    for b in range(nb):
+        sc[b + 1] = 1.0 / max(abs(x0[1]), 1e-300)
+    work[W_SC, nu] = 1.0                     # the core taps' present scale
+    # the smallest ridge of FIT_RIDGES whose fit is passive: the first, else by bisection
+    # (passivity comes back as the fit is drawn toward the prior)
+    nridge = len(FIT_RIDGES)
+    if fit_attempt(FIT_RIDGES[0], A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
+        return True
+    if not fit_attempt(FIT_RIDGES[nridge - 1], A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
+        return False
+    lo = 0
+    hi = nridge - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if fit_attempt(FIT_RIDGES[mid], A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
+            hi = mid
+        else:
+            lo = mid
+    return fit_attempt(FIT_RIDGES[hi], A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work)
+
+
+@njit(cache=CACHE, _nrt=False)
+def fit_attempt(ridge, A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
+    """One fit of fit_round_trip at one ridge weight, written into line q's taps; returns
+    whether the line is passive.
+
+    min |diag(wt) (A x - r)|^2 + ridge |diag(sc) (x - x0)|^2, as one stacked system solved
+    by Householder QR (the normal equations would square its condition).  The core taps
+    carry the scale of the previous attempt, kept in work[W_SC, nu] (1 at the first)."""
+    nr = kf + nu
+    M = work[W_M:W_M + nr, :nu]
+    rhs = work[W_RHS, :nr]
+    x = work[W_X, :nu]
+    hrow = T_BOXH + 2 * q
+    for k in range(kf):
+        for j in range(nu):
+            M[k, j] = wt[k] * A[k, j]
+        rhs[k] = wt[k] * r[k]
+    sr = math.sqrt(ridge)
     for i in range(nu):
         for j in range(nu):
-            acc = 0.0
-            for k in range(kf):
-                acc += wt[k] * wt[k] * A[k, i] * A[k, j]
-            M[i, j] = acc
-        M[i, i] += 1e-6
-        acc = 0.0
-        for k in range(kf):
-            acc += wt[k] * wt[k] * A[k, i] * r[k]
-        rhs[i] = acc
-    # Gaussian elimination with partial pivoting (nu <= MAX_BOXES + 1)
-    for c in range(nu):
-        p = c
-        for i in range(c + 1, nu):
-            if abs(M[i, c]) > abs(M[p, c]):
-                p = i
-        if p != c:
-            for j in range(nu):
-                tmp = M[c, j]
-                M[c, j] = M[p, j]
-                M[p, j] = tmp
-            tmp = rhs[c]
-            rhs[c] = rhs[p]
-            rhs[p] = tmp
-        for i in range(c + 1, nu):
-            f = M[i, c] / M[c, c]
-            for j in range(c, nu):
-                M[i, j] -= f * M[c, j]
-            rhs[i] -= f * rhs[c]
-    x = work[W_X, :nu]
-    for i in range(nu - 1, -1, -1):
-        acc = rhs[i]
-        for j in range(i + 1, nu):
-            acc -= M[i, j] * x[j]
-        x[i] = acc / M[i, i]
+            M[kf + i, j] = 0.0
+        M[kf + i, i] = sr * sc[i]
+        rhs[kf + i] = sr * sc[i] * x0[i]
+    lsq_householder(M, rhs, x, nr, nu)
+    levels_to_heights(taps, q, x, nb)
     for j in range(2 * mn + 1):
-        taps[1, j] *= 1.0 + x[0]
-    for b in range(nb):
-        taps[T_BOXH + 2, b] += x[b + 1] / box_gain(taps[T_BOXR + 2, b], 0.0)
-    # the DC gain exactly 1 (see line_loss): the widest box takes the last ~1e-6
-    h0 = line_gain(taps, 1, mn, nb, 0.0)
-    taps[T_BOXH + 2, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2, nb - 1], 0.0)
-    return abs(x[0]) < 0.5 and kernel_is_passive(taps, 1, mn, nb, xi_, work)
+        taps[q, j] *= x[0] / work[W_SC, nu]
+    work[W_SC, nu] = x[0]
+    # the DC gain exactly 1 (see line_loss): the widest box takes the last ~1e-8
+    h0 = line_gain(taps, q, mn, nb, 0.0)
+    taps[hrow, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2 * q, nb - 1], 0.0)
+    return x[0] > 0.0 and kernel_is_passive(taps, q, mn, nb, xi_, work)
+
+
+@njit(cache=CACHE, _nrt=False)
+def lsq_householder(M, rhs, x, m, n):
+    """x <- argmin |M x - rhs| for the m x n system (m >= n, full column rank) by Householder
+    QR; M and rhs are overwritten."""
+    for j in range(n):
+        norm = 0.0
+        for i in range(j, m):
+            norm += M[i, j] * M[i, j]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            continue
+        alpha = -norm if M[j, j] >= 0.0 else norm
+        M[j, j] -= alpha                      # v = column - alpha e_j, stored in place
+        vv = 0.0
+        for i in range(j, m):
+            vv += M[i, j] * M[i, j]
+        for c in range(j + 1, n):
+            d = 0.0
+            for i in range(j, m):
+                d += M[i, j] * M[i, c]
+            f = 2.0 * d / vv
+            for i in range(j, m):
+                M[i, c] -= f * M[i, j]
+        d = 0.0
+        for i in range(j, m):
+            d += M[i, j] * rhs[i]
+        f = 2.0 * d / vv
+        for i in range(j, m):
+            rhs[i] -= f * M[i, j]
+        M[j, j] = alpha                       # R's diagonal
+    for i in range(n - 1, -1, -1):
+        acc = rhs[i]
+        for c in range(i + 1, n):
+            acc -= M[i, c] * x[c]
+        x[i] = acc / M[i, i]
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1044,8 +1169,9 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     """Fit the loss filters of the bridge, nut and bridge-output lines (delays in samples).
 
     Each line gets its own path's Poisson kernel (line_loss; half-width
-    beta * path / w'^2, in samples beta * delay / w'); the nut line then makes the
-    round trip's gain exact at the low harmonics (fit_round_trip).  Without
+    beta * path / w'^2, in samples beta * delay / w'); the longer line (the nut
+    line for xi < 1/2) then makes the round trip's gain exact at the harmonics
+    up to the 30th (fit_round_trip).  Without
     damping, or with kernels narrower than A_TINY samples, every filter is the identity.
     """
     theta1 = math.pi * om * dt
@@ -1054,14 +1180,21 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     aB = beta * db / om
     aN = beta * dn / om
     if min(aB, aN) > A_TINY:
-        hB = line_loss(aB, db, theta1, math.exp(-aB * theta1), dt, mmax, taps, 0, xi_, work)
-        # the nut line makes the round trip's fundamental exact (unless the bridge
-        # line's gain there is not positive: a kernel wider than the period allows)
-        tN = math.exp(-(aB + aN) * theta1) / hB if hB > 0.0 else math.exp(-aN * theta1)
-        hN = line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_, work)
+        half = math.pi / theta1                  # half the fundamental's period, samples
+        q = 1 if dn >= db else 0                 # the longer line takes the round trip
+        ring = NUT_RING / dt
+        hB = line_loss(aB, db, theta1, -1.0, dt, mmax, taps, 0, xi_, work, ring * (1 - q),
+                       half if q == 0 else db)
+        hN = line_loss(aN, dn, theta1, -1.0, dt, mmax, taps, 1, xi_, work, ring * q,
+                       half if q == 1 else dn)
         ok = hB != -1.0 and hN != -1.0
-        if hB > 0.0 and hN > 0.0 and not fit_round_trip(aB + aN, theta1, taps, xi_, work):
-            line_loss(aN, dn, theta1, tN, dt, mmax, taps, 1, xi_, work)
+        if hB > 0.0 and hN > 0.0 and not fit_round_trip(aB + aN, aN if q == 1 else aB, theta1, taps, q, xi_,
+                                                                   work):
+            # no passive fit: line q's own kernel, the fundamental made exact if it can be
+            hS = hB if q == 1 else hN
+            aq = aN if q == 1 else aB
+            line_loss(aq, dn if q == 1 else db, theta1, math.exp(-(aB + aN) * theta1) / hS, dt, mmax,
+                      taps, q, xi_, work, 0.0, dn if q == 1 else db)
     if not ok:                                   # no damping (identity), or no room for line_loss
         xi_[XI_NBOXB] = 0
         xi_[XI_NBOXN] = 0
