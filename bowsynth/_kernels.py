@@ -1684,19 +1684,24 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
 
 
 @njit(cache=CACHE, _nrt=False)
-def exact_process_bank(ctrl, nsamp, active, law, buf, taps, xf, xi_, cells, cidx, work, out,
+def exact_process_bank(ctrl, nsamp, active, xv, law, buf, taps, xf, xi_, cells, cidx, work, out,
                        ev_t, ev_k, ev_lb, ev_la, mmax, bridge, gamma_, ne, ftab, fkey, fint,
                        sched, window, grants, begin):
-    """One block of every active voice of a bank (structure of arrays, axis 0 = voice).
+    """One block of every active exact voice of a bank (structure of arrays).
 
-    Voice v runs ``exact_process`` on its own slices with its own fit table
-    (``ftab[v], fkey[v], fint[v]``), from sample ``begin[v]`` of the block on (a
-    voice that starts inside the block; its columns before that are not touched).  The refit budget: the bank's clock
+    The exact state arrays (``buf`` ... ``fint``, ``mmax``, ``bridge``, ``gamma_``) have
+    one row per exact voice, row e belonging to voice ``xv[e]`` of the bank; the
+    per-voice arrays (``ctrl``, ``out``, the event buffers, ``ne``, ``active``,
+    ``begin``, ``law``) are indexed by the bank's voice number (in a bank of exact
+    voices only, row e is voice e).  Voice v = xv[e] runs ``exact_process`` on its own
+    slices with its own fit table (``ftab[e], fkey[e], fint[e]``), from sample
+    ``begin[v]`` of the block on (a voice that starts inside the block; its columns
+    before that are not touched).  The refit budget: the bank's clock
     (``sched[0]``, samples since the bank started) is cut into windows of
     ``window`` samples; at the start of each window every pending voice (one
     whose filters drifted out of tolerance and that found no table entry) may
     look the table up once more, and the first ``grants`` of them in round-robin
-    order (from ``sched[1]``) may make one fresh fit (loss_update).  The block is
+    order of the rows (from ``sched[1]``) may make one fresh fit (loss_update).  The block is
     processed window by window, all voices up to a window boundary before the
     grants of the next window, so the output depends neither on the block sizes
     nor on the order of the voices.  ``grants`` < 0: no budget (every voice
@@ -1704,13 +1709,14 @@ def exact_process_bank(ctrl, nsamp, active, law, buf, taps, xf, xi_, cells, cidx
 
     ``ne[v]`` receives its event count or failure code (ERR_*); a non-finite output
     sample gives ERR_NONFINITE.  Inactive voices are left untouched (their output rows too).
-    Returns the number of voices that failed.
+    Returns the number of exact voices that failed.
     """
-    nv = buf.shape[0]
-    for v in range(nv):
+    nx = buf.shape[0]
+    for e in range(nx):
+        v = xv[e]
         ne[v] = 0
         if grants < 0:
-            xi_[v, XI_GRANT] = -1
+            xi_[e, XI_GRANT] = -1
         if active[v]:
             for r in range(3):
                 for s in range(min(begin[v], nsamp)):
@@ -1719,26 +1725,27 @@ def exact_process_bank(ctrl, nsamp, active, law, buf, taps, xf, xi_, cells, cidx
     while s0 < nsamp:
         clock = sched[0] + s0
         if grants >= 0 and clock % window == 0:
-            for v in range(nv):
-                xi_[v, XI_GRANT] = 0
+            for e in range(nx):
+                xi_[e, XI_GRANT] = 0
             given = 0
             start = sched[1]
-            for i in range(nv):
-                v = (start + i) % nv
-                if xi_[v, XI_PEND] != 0 and active[v]:
-                    xi_[v, XI_PEND] = 2
+            for i in range(nx):
+                e = (start + i) % nx
+                if xi_[e, XI_PEND] != 0 and active[xv[e]]:
+                    xi_[e, XI_PEND] = 2
                     if given < grants:
-                        xi_[v, XI_GRANT] = 1
+                        xi_[e, XI_GRANT] = 1
                         given += 1
-                        sched[1] = (v + 1) % nv
+                        sched[1] = (e + 1) % nx
         s1 = min(nsamp, s0 + window - clock % window) if grants >= 0 else nsamp
-        for v in range(nv):
+        for e in range(nx):
+            v = xv[e]
             if not active[v] or ne[v] < 0 or begin[v] >= s1:
                 continue
             sb = max(s0, begin[v])
-            k = exact_process(ctrl[v], sb, s1, law[v], buf[v], taps[v], xf[v], xi_[v], cells[v],
-                              cidx[v], work[v], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v], ne[v],
-                              mmax[v], bridge[v], gamma_[v], ftab[v], fkey[v], fint[v])
+            k = exact_process(ctrl[v], sb, s1, law[v], buf[e], taps[e], xf[e], xi_[e], cells[e],
+                              cidx[e], work[e], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v], ne[v],
+                              mmax[e], bridge[e], gamma_[e], ftab[e], fkey[e], fint[e])
             if k >= 0:
                 for r in range(3):
                     for s in range(sb, s1):
@@ -1748,8 +1755,8 @@ def exact_process_bank(ctrl, nsamp, active, law, buf, taps, xf, xi_, cells, cidx
         s0 = s1
     sched[0] += nsamp
     failed = 0
-    for v in range(nv):
-        if active[v] and ne[v] < 0:
+    for e in range(nx):
+        if active[xv[e]] and ne[xv[e]] < 0:
             failed += 1
     return failed
 
@@ -2456,7 +2463,16 @@ def rom_work_shape(n_modes):
 @njit(cache=CACHE, _nrt=False)
 def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt, lin, lin_h, work,
                 out, ev_t, ev_k, ev_lb, ev_la):
-    """Run the section-5 ROM for ``nsamp`` samples (one block).
+    """Run the section-5 ROM for ``nsamp`` samples (one block): ``rom_run`` from sample 0."""
+    return rom_run(ctrl, 0, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt, lin, lin_h, work,
+                   out, ev_t, ev_k, ev_lb, ev_la, 0)
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_run(ctrl, s_begin, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt, lin, lin_h, work,
+            out, ev_t, ev_k, ev_lb, ev_la, ne0):
+    """Run the section-5 ROM for the samples s_begin .. nsamp - 1 of a block (columns of
+    ``ctrl`` and ``out``; the events are appended after the first ``ne0``).
 
     Each sample step is split into ``nsub`` substeps, integrated exactly
     where the ROM is linear (stick and Coulomb slip at Gamma = 0: the matrix
@@ -2482,7 +2498,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     is the manifold's c^2 (gamma (1 - xi) + pi (ybar1 - 2 gamma s1/pi^2)).
     """
     cap = ev_t.shape[0]
-    ne = 0
+    ne = ne0
     nm = zm.shape[1]
     phi_tmp = work[0:5, :nm]                  # scratch (rom_work_shape): no allocation here
     Mlin = work[5:10, :5]
@@ -2501,7 +2517,7 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
     f1 = work[28, :3]
     yh = work[29, :3]
     fx = work[FX_ROWS]
-    for s in range(nsamp):
+    for s in range(s_begin, nsamp):
         n = xi_[RI_N]
         changed = n == 0 or controls_changed(ctrl, s, xf, RF_PREV)
         v0 = ctrl[C_V0, s]
@@ -2699,6 +2715,69 @@ def rom_process(ctrl, nsamp, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
         xi_[RI_N] = n + 1
         xf[RF_T] = t0 + dts
     return ne
+
+
+@njit(cache=CACHE, _nrt=False)
+def rom_process_bank(ctrl, nsamp, active, rv, law, gamma_, eps, nsub, y, xf, xi_, cf, zm, phi_dt,
+                     moff, lin, lin_h, work, out, ev_t, ev_k, ev_lb, ev_la, ne, begin):
+    """One block of every active rom voice of a bank (structure of arrays).
+
+    Row r of the rom state arrays (``y, xf, xi_, cf, lin, lin_h, work``, ``gamma_,
+    eps, nsub``) belongs to voice ``rv[r]`` of the bank (the per-voice arrays as in
+    exact_process_bank).  The harmonic modes of row r are ``moff[r + 1] - moff[r]`` = K
+    columns stored flat: ``zm[2 moff[r]:2 moff[r + 1]]`` is its (2, K) array,
+    ``phi_dt[5 moff[r]:5 moff[r + 1]]`` its (5, K) one (C-contiguous, the arrays of a
+    lone Voice), so that each voice runs the very ``rom_run`` a lone Voice runs, from
+    sample ``begin[v]`` on.  The rom has no loss filters: no budget, one call per voice
+    per block.  ``ne[v]``: events or failure code (a non-finite output: ERR_NONFINITE).
+    Returns the number of rom voices that failed.
+    """
+    failed = 0
+    for r in range(y.shape[0]):
+        v = rv[r]
+        ne[v] = 0
+        if not active[v]:
+            continue
+        for q in range(3):
+            for s in range(min(begin[v], nsamp)):
+                out[v, q, s] = 0.0
+        sb = begin[v]
+        if sb >= nsamp:
+            continue
+        o0 = moff[r]
+        nm = moff[r + 1] - o0
+        z = zm[2 * o0:2 * o0 + 2 * nm].reshape((2, nm))
+        ph = phi_dt[5 * o0:5 * o0 + 5 * nm].reshape((5, nm))
+        k = rom_run(ctrl[v], sb, nsamp, law[v], gamma_[r], eps[r], nsub[r], y[r], xf[r], xi_[r], cf[r],
+                    z, ph, lin[r], lin_h[r], work[r], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v], 0)
+        if k >= 0:
+            for q in range(3):
+                for s in range(sb, nsamp):
+                    if not math.isfinite(out[v, q, s]):
+                        k = ERR_NONFINITE
+        ne[v] = k
+        if k < 0:
+            failed += 1
+    return failed
+
+
+@njit(cache=CACHE, _nrt=False)
+def bank_process(ctrl, nsamp, active, begin, law, ne, out, ev_t, ev_k, ev_lb, ev_la,
+                 xv, buf, taps, xf, xi_, cells, cidx, work, mmax, bridge, gamma_, ftab, fkey, fint,
+                 sched, window, grants,
+                 rv, r_gamma, r_eps, r_nsub, r_y, r_xf, r_xi, r_cf, r_zm, r_phi, r_moff, r_lin, r_lin_h,
+                 r_work):
+    """One block of every active voice of a VoiceBank, exact and rom voices mixed: the
+    exact rows (exact_process_bank, with the refit budget) and the rom rows
+    (rom_process_bank).  The voices are independent, so the order of the two parts
+    changes nothing.  Returns the number of voices that failed (``ne[v]`` < 0)."""
+    failed = exact_process_bank(ctrl, nsamp, active, xv, law, buf, taps, xf, xi_, cells, cidx, work,
+                                out, ev_t, ev_k, ev_lb, ev_la, mmax, bridge, gamma_, ne, ftab, fkey,
+                                fint, sched, window, grants, begin)
+    failed += rom_process_bank(ctrl, nsamp, active, rv, law, r_gamma, r_eps, r_nsub, r_y, r_xf, r_xi,
+                               r_cf, r_zm, r_phi, r_moff, r_lin, r_lin_h, r_work, out, ev_t, ev_k,
+                               ev_lb, ev_la, ne, begin)
+    return failed
 
 
 @njit(cache=CACHE, _nrt=False)

@@ -323,28 +323,58 @@ class Voice:
 PREFIT_CENTS = tuple(k * 1.8 * 1200.0 * math.log2(1.0 + K.LOSS_REFIT) for k in (-2, -1, 0, 1, 2))
 
 
+def _per_voice(x, n: int, name: str, scalar) -> list:
+    """A per-voice setting: one value for every voice, or a sequence of n values."""
+    if x is None or isinstance(x, scalar):
+        return [x] * n
+    try:
+        xs = list(x)
+    except TypeError:
+        raise ParameterError(f"{name} must be a value or a sequence of {n}, got {quote(x)}") from None
+    if len(xs) != n:
+        raise ParameterError(f"{name} has {len(xs)} entries for {n} voices")
+    return xs
+
+
+#: a rom Voice's arrays and the VoiceBank arrays holding them (row = the voice's rom row)
+_ROM_VIEWS = {"y": "rom_y", "xf": "rom_xf", "xi": "rom_xi", "cf": "rom_cf", "lin": "rom_lin",
+              "lin_h": "rom_lin_h", "work": "rom_work"}
+
+
 class VoiceBank:
-    """Many ``exact`` voices advanced by one kernel call per block.
+    """Many voices, ``exact`` and ``rom`` mixed, advanced by one kernel call per block.
 
-    The state lives in structure-of-arrays form (axis 0 = voice); each
-    ``bank.voices[v]`` is an ordinary :class:`Voice` whose arrays are views
-    into the bank, so ``get_state`` / ``set_state`` work per voice.  Voices may
-    differ in every parameter and step.
+    The state lives in structure-of-arrays form: the exact voices' arrays
+    (``buf``, ``taps``, ``xf``, ``xi``, ``cells``, ``work``, ``cidx``, ``ftab``,
+    ``fkey``, ``fint``) have one row per exact voice, the rom voices' arrays
+    (``rom_y``, ``rom_xf``, ``rom_xi``, ``rom_cf``, ``rom_lin``, ``rom_lin_h``,
+    ``rom_work``, and the harmonic modes ``rom_zm``, ``rom_phi`` stored flat, voice
+    r's K modes at ``rom_moff[r]`` .. ``rom_moff[r + 1]``) one row per rom voice;
+    ``row[v]`` is voice v's row in its model's arrays, ``models[v]`` its model (in a
+    bank of exact voices only, row v is voice v).  Each ``bank.voices[v]`` is an
+    ordinary :class:`Voice` whose arrays are views into the bank, so ``get_state`` /
+    ``set_state`` work per voice.  Voices may differ in model, every parameter and
+    step.  The output of :meth:`process` is (voices, 3, n) for both models, the rows
+    of :meth:`Voice.process`: contact velocity, friction (lambda), bridge force; a rom
+    voice is bit-identical to a lone ``Voice("rom", ...)`` fed the same controls,
+    whatever the block sizes.
 
-    Loss filters off the audio path (docs/engine.md, "Many voices"): each voice
-    has a *fit table* of loss filters, each fitted by the engine's own fit for
+    Loss filters off the audio path (exact voices; docs/engine.md, "Many voices"): each
+    exact voice has a *fit table* of loss filters, each fitted by the engine's own fit for
     its (beta, xi, dt) (passive, DC gain 1).  When a voice's controls move more
     than the refit tolerance (1 %) from its current filters it loads the nearest
     entry within tolerance (a copy of ~50 numbers, not a 0.1-0.3 ms fit); only
     when none serves does it need a fresh fit, and those are budgeted: at most
-    ``refits`` per ``window`` samples of the bank's clock over all voices, in
+    ``refits`` per ``window`` samples of the bank's clock over all exact voices, in
     round-robin order, while a waiting voice keeps its filters (they lag the
     controls; a delay too short for them, or a voice's first fit, is fitted at
     once).  Fresh fits are kept in ``fit_slots`` replaceable slots per voice.
     The table is pre-fitted at construction for ``prefit`` (cents from each
     voice's step at its own beta and xi; ``prefit_keys`` adds rows (beta, xi, dt)
     per voice).  ``refits=None, fit_slots=0, prefit=()``: no table and no budget,
-    every voice bit-identical to a lone :class:`Voice`.
+    every exact voice bit-identical to a lone :class:`Voice`.  The rom has no loss
+    filters: its voices are always bit-identical to lone voices and take no part in the
+    budget.
 
     Parameters
     ----------
@@ -352,56 +382,94 @@ class VoiceBank:
         One entry per voice.
     dt : float or sequence of float
         Dimensionless step of each voice (2 f0 / fs).
+    model : {"exact", "rom"} or sequence of them
+        The model of each voice (default: every voice exact).
     max_delay : float or sequence of float, optional
-        Longest delay (samples) each voice must hold (as in :class:`Voice`).
+        ``exact``: longest delay (samples) each voice must hold (as in :class:`Voice`).
     bridge_output : bool
+        ``exact``: compute the bridge force (the rom always does).
+    substeps, harmonics : int or sequence
+        ``rom``: per voice, as in :class:`Voice`.
     fit_slots, prefit, prefit_keys, refits, window : the fit table and the refit budget.
     ring : int
-        Smallest ring-buffer length of the voices (the bank pads every voice's lines to
-        the longest; :meth:`extend` needs voices that fit it).
+        Smallest ring-buffer length of the exact voices (the bank pads every voice's lines
+        to the longest; :meth:`extend` needs voices that fit it).
     """
 
-    def __init__(self, params, *, dt, max_delay: float | None = None, bridge_output: bool = True,
-                 fit_slots: int = 8, prefit=PREFIT_CENTS, prefit_keys=None, refits: int | None = 2,
-                 window: int = 256, ring: int = 0):
-        params = list(params)
+    def __init__(self, params, *, dt, model="exact", max_delay: float | None = None,
+                 bridge_output: bool = True, substeps=2, harmonics=None, fit_slots: int = 8,
+                 prefit=PREFIT_CENTS, prefit_keys=None, refits: int | None = 2, window: int = 256,
+                 ring: int = 0):
+        try:
+            params = list(params)
+        except TypeError:
+            raise ParameterError(f"params must be a sequence of parameter mappings, got {quote(params)}") \
+                from None
         if not params:
             raise ParameterError("a VoiceBank needs at least one voice")
-        dts = [dt] * len(params) if isinstance(dt, (int, float)) else list(dt)
-        if len(dts) != len(params):
-            raise ParameterError(f"dt has {len(dts)} entries for {len(params)} voices")
+        nv = len(params)
+        dts = _per_voice(dt, nv, "dt", (int, float))
+        mds = _per_voice(max_delay, nv, "max_delay", (int, float))
+        models = _per_voice(model, nv, "model", str)
+        subs = _per_voice(substeps, nv, "substeps", (int, np.integer))
+        harms = _per_voice(harmonics, nv, "harmonics", (int, np.integer))
+        pks = [None] * nv if prefit_keys is None else _per_voice(prefit_keys, nv, "prefit_keys", ())
         fit_slots = integer(fit_slots, "fit_slots", 0, 4096)
         self.window = integer(window, "window", 1, MAX_BLOCK)
         self.refits = -1 if refits is None else integer(refits, "refits", 0, 1 << 20)
-        mds = [max_delay] * len(params) if max_delay is None or isinstance(max_delay, (int, float)) \
-            else list(max_delay)
-        if len(mds) != len(params):
-            raise ParameterError(f"max_delay has {len(mds)} entries for {len(params)} voices")
-        voices = [Voice("exact", p, dt=d, max_delay=md, bridge_output=bridge_output)
-                  for p, d, md in zip(params, dts, mds)]
-        nv = len(voices)
-        keys = []
-        for i, v in enumerate(voices):
-            k = [(v.params.beta, v.params.xi, v.dt * 2.0 ** (c / 1200.0)) for c in prefit]
-            if prefit_keys is not None and prefit_keys[i] is not None:
-                k += [tuple(map(float, r)) for r in np.asarray(prefit_keys[i], dtype=float).reshape(-1, 3)]
-            keys.append(np.array(k, dtype=float).reshape(-1, 3))
-        nfix = max(len(k) for k in keys)
-        slots = nfix + fit_slots
+        voices = [Voice(m, p, dt=d, max_delay=md, substeps=sb, harmonics=h, bridge_output=bridge_output)
+                  for m, p, d, md, sb, h in zip(models, params, dts, mds, subs, harms)]
+        xs = [i for i, v in enumerate(voices) if v.model == "exact"]
+        rs = [i for i, v in enumerate(voices) if v.model == "rom"]
+        for i in rs:
+            if pks[i] is not None:
+                raise ParameterError(f"voice {i} (rom) has no loss filters: its prefit_keys must be None")
+        self.models = tuple(v.model for v in voices)
+        self.row = np.zeros(nv, dtype=np.int64)
+        self.row[xs] = np.arange(len(xs))
+        self.row[rs] = np.arange(len(rs))
+        self.xv = np.array(xs, dtype=np.int64)
+        self.rv = np.array(rs, dtype=np.int64)
+        self._init_exact([voices[i] for i in xs], [pks[i] for i in xs], prefit, fit_slots, ring)
+        self._init_rom([voices[i] for i in rs])
         self._config = dict(bridge_output=bridge_output, fit_slots=fit_slots, prefit=prefit,
                             refits=refits, window=window)
+        self.voices = voices
+        self.law = np.array([v.law for v in voices], dtype=np.int64)
+        self.ne = np.zeros(nv, dtype=np.int64)
+        self.longest = np.array([getattr(v, "longest", math.inf) for v in voices], dtype=float)
+        #: the refit budget's clock (samples since the bank started) and round-robin start
+        self.sched = np.zeros(2, dtype=np.int64)
+        self._lo = np.empty((nv, K.N_CTRL))
+        self._hi = np.empty((nv, K.N_CTRL))
+        self._begin0 = np.zeros(nv, dtype=np.int64)
+        self._bind()
+        self._n = 0
+        self._alloc(256)
+
+    def _init_exact(self, voices, pks, prefit, fit_slots, ring):
+        """The exact voices' arrays (one row each), their fit tables pre-fitted."""
+        nx = len(voices)
+        keys = []
+        for v, pk in zip(voices, pks):
+            k = [(v.params.beta, v.params.xi, v.dt * 2.0 ** (c / 1200.0)) for c in prefit]
+            if pk is not None:
+                k += [tuple(map(float, r)) for r in np.asarray(pk, dtype=float).reshape(-1, 3)]
+            keys.append(np.array(k, dtype=float).reshape(-1, 3))
+        nfix = max((len(k) for k in keys), default=0)
+        slots = nfix + fit_slots
         size = max([v.buf.shape[1] for v in voices] + [int(ring)])
-        cols = max(v.taps.shape[1] for v in voices)
-        self.buf = np.zeros((nv, K.L_ROWS, size))
-        self.taps = np.zeros((nv, K.T_ROWS, cols))
-        self.xf = np.zeros((nv, K.XF_LEN))
-        self.xi = np.zeros((nv, K.XI_LEN), dtype=np.int64)
-        self.cells = np.zeros((nv, 6, 10))
-        self.work = np.zeros((nv,) + K.W_SHAPE)
-        self.cidx = np.zeros((nv, 3), dtype=np.int64)
-        self.ftab = np.zeros((nv, slots, K.T_ROWS, cols))
-        self.fkey = np.zeros((nv, slots, 3))
-        self.fint = np.zeros((nv, slots, K.N_FIT_INT), dtype=np.int64)
+        cols = max([v.taps.shape[1] for v in voices], default=1)
+        self.buf = np.zeros((nx, K.L_ROWS, size))
+        self.taps = np.zeros((nx, K.T_ROWS, cols))
+        self.xf = np.zeros((nx, K.XF_LEN))
+        self.xi = np.zeros((nx, K.XI_LEN), dtype=np.int64)
+        self.cells = np.zeros((nx, 6, 10))
+        self.work = np.zeros((nx,) + K.W_SHAPE)
+        self.cidx = np.zeros((nx, 3), dtype=np.int64)
+        self.ftab = np.zeros((nx, slots, K.T_ROWS, cols))
+        self.fkey = np.zeros((nx, slots, 3))
+        self.fint = np.zeros((nx, slots, K.N_FIT_INT), dtype=np.int64)
         for i, v in enumerate(voices):
             if len(keys[i]):                   # pre-fit on scratch copies of the voice's arrays
                 K.fit_table_fill(keys[i], v.mmax, v.taps.copy(), v.xi.copy(), v.work.copy(),
@@ -411,34 +479,68 @@ class VoiceBank:
             v.xi[K.XI_FNEXT] = nfix
             for k in ("buf", "taps"):
                 a = getattr(v, k)
-                view = getattr(self, k)[i]
-                view[:, :a.shape[1]] = a
-                setattr(v, k, view)
+                getattr(self, k)[i][:, :a.shape[1]] = a
             for k in ("xf", "xi", "cells", "work", "cidx"):
                 getattr(self, k)[i] = getattr(v, k)
-            for k in ("xf", "xi", "cells", "work", "cidx", "ftab", "fkey", "fint"):
-                setattr(v, k, getattr(self, k)[i])       # the fit table was filled in place
-        self.voices = voices
-        self.law = np.array([v.law for v in voices], dtype=np.int64)
         self.mmax = np.array([v.mmax for v in voices], dtype=np.int64)
-        self.bridge = np.array([v.bridge_output for v in voices])
-        self.gamma = np.array([v.params.Gamma for v in voices])
-        self.ne = np.zeros(nv, dtype=np.int64)
-        self.longest = np.array([v.longest for v in voices])
-        #: the refit budget's clock (samples since the bank started) and round-robin start
-        self.sched = np.zeros(2, dtype=np.int64)
-        self._lo = np.empty((nv, K.N_CTRL))
-        self._hi = np.empty((nv, K.N_CTRL))
-        self._begin0 = np.zeros(nv, dtype=np.int64)
-        self._n = 0
-        self._alloc(256)
+        self.bridge = np.array([v.bridge_output for v in voices], dtype=np.bool_)
+        self.gamma = np.array([v.params.Gamma for v in voices], dtype=float)
+
+    def _init_rom(self, voices):
+        """The rom voices' arrays (one row each; the harmonic modes flat, rom_moff)."""
+        nr = len(voices)
+        nm = [v.zm.shape[1] for v in voices]
+        self.rom_moff = np.concatenate([[0], np.cumsum(nm, dtype=np.int64)]).astype(np.int64)
+        self.rom_zm = np.zeros(2 * int(self.rom_moff[-1]))
+        self.rom_phi = np.zeros(5 * int(self.rom_moff[-1]))
+        self.rom_y = np.zeros((nr, 3))
+        self.rom_xf = np.zeros((nr, K.RF_LEN))
+        self.rom_xi = np.zeros((nr, K.RI_LEN), dtype=np.int64)
+        self.rom_cf = np.zeros((nr, K.CF_LEN))
+        self.rom_lin = np.zeros((nr, 3, 5, 5))
+        self.rom_lin_h = np.zeros((nr, 3))
+        self.rom_work = np.zeros((nr,) + K.rom_work_shape(max(nm, default=0)))
+        for r, v in enumerate(voices):
+            for k, name in _ROM_VIEWS.items():
+                a = getattr(v, k)
+                getattr(self, name)[r][(slice(None),) * (a.ndim - 1) + (slice(0, a.shape[-1]),)] = a
+            o0, o1 = self.rom_moff[r], self.rom_moff[r + 1]
+            self.rom_zm[2 * o0:2 * o1] = v.zm.ravel()
+            self.rom_phi[5 * o0:5 * o1] = v.phi.ravel()
+        self.rom_gamma = np.array([v.params.Gamma for v in voices], dtype=float)
+        self.rom_eps = np.array([v.params.eps for v in voices], dtype=float)
+        self.rom_nsub = np.array([v.substeps for v in voices], dtype=np.int64)
+
+    def _bind(self) -> None:
+        """Point every voice's arrays at its rows of the bank's arrays."""
+        for i, v in enumerate(self.voices):
+            r = int(self.row[i])
+            if v.model == "exact":
+                for k in self._ARRAYS:
+                    setattr(v, k, getattr(self, k)[r])
+            else:
+                for k, name in _ROM_VIEWS.items():
+                    setattr(v, k, getattr(self, name)[r])
+                o0, o1 = int(self.rom_moff[r]), int(self.rom_moff[r + 1])
+                v.zm = self.rom_zm[2 * o0:2 * o1].reshape(2, o1 - o0)
+                v.phi = self.rom_phi[5 * o0:5 * o1].reshape(5, o1 - o0)
 
     def reset(self, v: int) -> None:
-        """Put voice v back to rest (the state of a new voice), its fit table kept."""
+        """Put voice v back to rest (the state of a new voice), an exact voice's fit table kept."""
+        r = int(self.row[v])
+        if self.models[v] == "rom":
+            for name in ("rom_y", "rom_xf", "rom_cf", "rom_lin", "rom_work"):
+                getattr(self, name)[r] = 0.0
+            self.rom_xi[r] = 0
+            self.rom_xi[r, K.RI_BRANCH] = K.BRANCH_FREE
+            self.rom_lin_h[r] = -1.0
+            self.voices[v].zm[...] = 0.0
+            self.voices[v].phi[...] = 0.0
+            return
         for k in ("buf", "taps", "xf", "cells", "work"):
-            getattr(self, k)[v] = 0.0
-        self.cidx[v] = -(1 << 60)
-        xi = self.xi[v]
+            getattr(self, k)[r] = 0.0
+        self.cidx[r] = -(1 << 60)
+        xi = self.xi[r]
         keep = xi[K.XI_FNEXT], xi[K.XI_FFIX]
         xi[:] = 0
         xi[K.XI_BRANCH] = K.BRANCH_FREE
@@ -446,31 +548,39 @@ class VoiceBank:
         xi[K.XI_GRANT] = -1 if self.refits < 0 else 0
         xi[K.XI_FNEXT], xi[K.XI_FFIX] = keep
 
+    #: the exact rows' arrays (and a Voice's attribute of the same name), per exact row, per voice
     _ARRAYS = ("buf", "taps", "xf", "xi", "cells", "work", "cidx", "ftab", "fkey", "fint")
-    _PER_VOICE = ("law", "mmax", "bridge", "gamma", "ne", "longest", "_lo", "_hi", "_begin0")
+    _ROM_ARRAYS = tuple(_ROM_VIEWS.values())
+    _ROWS = ("mmax", "bridge", "gamma")
+    _ROM_ROWS = ("rom_gamma", "rom_eps", "rom_nsub")
+    _PER_VOICE = ("law", "ne", "longest", "_lo", "_hi", "_begin0")
 
-    def extend(self, params, *, dt, max_delay=None, prefit_keys=None) -> range:
-        """Add voices (built with this bank's settings; their lines must fit its ring
+    def extend(self, params, *, dt, model="exact", max_delay=None, prefit_keys=None, substeps=2,
+               harmonics=None) -> range:
+        """Add voices (built with this bank's settings; exact voices' lines must fit its ring
         length); returns their indices.  The existing voices' states are kept bit for bit."""
-        new = VoiceBank(params, dt=dt, max_delay=max_delay, prefit_keys=prefit_keys,
-                        ring=self.buf.shape[2], **self._config)
-        if new.buf.shape[2] != self.buf.shape[2]:
+        new = VoiceBank(params, dt=dt, model=model, max_delay=max_delay, prefit_keys=prefit_keys,
+                        substeps=substeps, harmonics=harmonics, ring=self.buf.shape[2], **self._config)
+        if self.buf.shape[0] and new.buf.shape[0] and new.buf.shape[2] != self.buf.shape[2]:
             raise ParameterError(f"new voices need lines of {new.buf.shape[2]} samples; this bank's "
                                  f"ring holds {self.buf.shape[2]}")
-        first = len(self.voices)
-        for k in self._ARRAYS:
+        first, nx, nr = len(self.voices), self.buf.shape[0], self.rom_y.shape[0]
+        for k in self._ARRAYS + self._ROM_ARRAYS:
             a, b = getattr(self, k), getattr(new, k)
             shape = tuple(max(x, y) for x, y in zip(a.shape[1:], b.shape[1:]))
             c = np.zeros((a.shape[0] + b.shape[0],) + shape, dtype=a.dtype)
             c[(slice(0, a.shape[0]),) + tuple(slice(0, x) for x in a.shape[1:])] = a
             c[(slice(a.shape[0], None),) + tuple(slice(0, x) for x in b.shape[1:])] = b
             setattr(self, k, c)
-        for k in self._PER_VOICE:
+        for k in self._ROWS + self._ROM_ROWS + self._PER_VOICE + ("rom_zm", "rom_phi"):
             setattr(self, k, np.concatenate([getattr(self, k), getattr(new, k)]))
+        self.rom_moff = np.concatenate([self.rom_moff, new.rom_moff[1:] + self.rom_moff[-1]])
+        self.xv = np.concatenate([self.xv, new.xv + first])
+        self.rv = np.concatenate([self.rv, new.rv + first])
+        self.row = np.concatenate([self.row, new.row + np.where(np.array(new.models) == "exact", nx, nr)])
+        self.models = self.models + new.models
         self.voices = self.voices + new.voices
-        for i, v in enumerate(self.voices):
-            for k in self._ARRAYS:
-                setattr(v, k, getattr(self, k)[i])
+        self._bind()
         self._n = 0
         self._alloc(256)
         return range(first, len(self.voices))
@@ -491,6 +601,13 @@ class VoiceBank:
         """Control rows (voices, N_CTRL, n) holding each voice's parameters."""
         return np.stack([v.constant_controls(n) for v in self.voices])
 
+    def times(self) -> np.ndarray:
+        """Each voice's time (dimensionless, as :attr:`Voice.time`)."""
+        t = np.empty(len(self.voices))
+        t[self.xv] = self.xf[:, K.XF_T]
+        t[self.rv] = self.rom_xf[:, K.RF_T]
+        return t
+
     def process(self, n: int, controls: np.ndarray, active: np.ndarray | None = None,
                 begin: np.ndarray | None = None) -> np.ndarray:
         """Advance the active voices n samples; return the outputs (voices, 3, n).
@@ -500,15 +617,18 @@ class VoiceBank:
         ``begin``: per voice, the first sample of the block it plays (a voice
         starting inside the block: its earlier columns are neither read nor
         written, its output there is 0); None: 0.  The returned array is reused
-        by the next call; the events of voice v are :meth:`events` (v).
+        by the next call; the events of voice v are :meth:`events` (v).  A voice that
+        fails (an instability, a non-finite state) raises an error naming it after the
+        block: the other voices have run the whole block.
         """
         nv = len(self.voices)
         if not (isinstance(n, (int, np.integer)) and n >= 1):
             raise ParameterError(f"n = {n!r} must be a positive integer")
-        if controls.shape != (nv, K.N_CTRL, n) or controls.dtype != np.float64 \
-                or not controls.flags.c_contiguous:
+        if not isinstance(controls, np.ndarray) or controls.shape != (nv, K.N_CTRL, n) \
+                or controls.dtype != np.float64 or not controls.flags.c_contiguous:
             raise ParameterError(f"controls must be a C-contiguous float64 array of shape "
-                                 f"({nv}, {K.N_CTRL}, {n}), got {controls.shape} {controls.dtype}")
+                                 f"({nv}, {K.N_CTRL}, {n}), got {getattr(controls, 'shape', None)} "
+                                 f"{getattr(controls, 'dtype', type(controls).__name__)}")
         act = np.ones(nv, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
         beg = self._begin0 if begin is None else np.ascontiguousarray(begin, dtype=np.int64)
         if n != self._n:
@@ -520,20 +640,23 @@ class VoiceBank:
             try:
                 _control_error(row, self._lo[v], self._hi[v], float(self.longest[v]), self.voices[v].dt)
             except ParameterError as err:
-                raise ParameterError(f"voice {v}: {err}") from None
+                raise ParameterError(f"voice {v} ({self.models[v]}): {err}") from None
         out = self.out
         out[~act] = 0.0
-        failed = K.exact_process_bank(controls, n, act, self.law, self.buf, self.taps, self.xf,
-                                      self.xi, self.cells, self.cidx, self.work, out, self.ev_t,
-                                      self.ev_k, self.ev_lb, self.ev_la, self.mmax, self.bridge,
-                                      self.gamma, self.ne, self.ftab, self.fkey, self.fint,
-                                      self.sched, self.window, self.refits, beg)
+        failed = K.bank_process(controls, n, act, beg, self.law, self.ne, out, self.ev_t, self.ev_k,
+                                self.ev_lb, self.ev_la,
+                                self.xv, self.buf, self.taps, self.xf, self.xi, self.cells, self.cidx,
+                                self.work, self.mmax, self.bridge, self.gamma, self.ftab, self.fkey,
+                                self.fint, self.sched, self.window, self.refits,
+                                self.rv, self.rom_gamma, self.rom_eps, self.rom_nsub, self.rom_y,
+                                self.rom_xf, self.rom_xi, self.rom_cf, self.rom_zm, self.rom_phi,
+                                self.rom_moff, self.rom_lin, self.rom_lin_h, self.rom_work)
         if failed:
             v = int(np.flatnonzero(act & (self.ne < 0))[0])
             try:
                 self.voices[v]._raise(int(self.ne[v]), controls[v])
             except BowsynthError as e:
-                raise type(e)(f"voice {v}: {e}") from None
+                raise type(e)(f"voice {v} ({self.models[v]}): {e}") from None
         return out
 
     def events(self, v: int) -> np.ndarray:

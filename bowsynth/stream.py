@@ -358,7 +358,7 @@ class Performer:
         act = arr.active
         _fill_rows_bank(arr.ramp, first, pos, ctl, tgt, ln, m, arr.f0_dt, 1.0 / self.fs, arr.phase,
                         arr.base, act, arr.begin, rows, gains)
-        t_a = self.bank.xf[:, K.XF_T].copy()
+        t_a = self.bank.times()
         sig = self.bank.process(m, rows, act, arr.begin)
         _mix_bank(sig, arr.scale, gains, arr.bus, self._order, act, arr.begin, arr.cell, out, a)
         cap = int(self.bank.ne[act].sum()) if act.any() else 0

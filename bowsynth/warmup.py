@@ -20,7 +20,8 @@ def _steps():
             simulate("exact", p, 4.0, dt=0.02)
             simulate("exact", dict(p, Gamma=1.0), 4.0, dt=0.02)
             simulate("rom", p, 1.0, dt=0.02)
-        bank = VoiceBank([{"mu": 0.8, "v0": 0.1, "xi": 0.2, "beta": 0.01, "friction": vw}], dt=0.02)
+        bank = VoiceBank([{"mu": 0.8, "v0": 0.1, "xi": 0.2, "beta": 0.01, "friction": vw}] * 2, dt=0.02,
+                         model=["exact", "rom"])
         bank.process(16, bank.constant_controls(16))
         Voice("exact", {"mu": 0.8, "v0": 0.1, "xi": 0.2, "beta": 0.01, "friction": vw}, dt=0.02,
               bridge_output=False).process(16)
