@@ -53,7 +53,7 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 # exact model: integer state slots
 (XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOXB, XI_NBOXN,
  XI_REACHB, XI_REACHN, XI_WORK, XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX, XI_LEN) = range(19)
-# (XI_WORK: operations spent in the loss filters' passivity grids, summed; see exact_tension)
+# (XI_WORK: operations spent in the loss fits (passivity grids, least squares), summed; see exact_tension)
 # (XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX: the fit table and the refit budget, see loss_update)
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
@@ -76,7 +76,7 @@ A_TINY = 1e-15     # samples: a loss kernel narrower than this is the identity (
                    # it by ~A_TINY; below ~3e-17 1 - exp(-a pi) rounds to 0 and the Poisson
                    # formulas lose every digit)
 # work of the loss refits forced by a shrinking delay (exact_tension), in units of 2^20
-# operations (~3 ms): what the passivity grids spent (XI_WORK) plus the core taps; at most
+# operations (~3 ms): what the loss fits spent (XI_WORK) plus the core taps; at most
 # REFIT_DEBT_MAX units in a burst and REFIT_DEBT_DECAY per sample sustained, else ERR_WORK
 REFIT_UNIT = float(1 << 20)
 REFIT_DEBT_MAX = 256.0
@@ -695,7 +695,9 @@ N_FIT = 31          # harmonics 0 .. N_FIT - 1 fitted by the long line's stairca
 FIT_RIDGES = tuple(10.0 ** (-9.0 + 0.5 * i) for i in range(17))   # ridge weights of the fit
 # rows of the exact model's scratch array (shape W_SHAPE): the loss fit's matrices and
 # vectors, the step's breakpoints (no allocation inside the kernels: they run without NRT)
-W_LS = N_FIT + MAX_BOXES + 1          # rows of the fit's stacked least-squares system
+W_LS = N_FIT + 2 * (MAX_BOXES + 1)    # rows of the fit's stacked least-squares system
+FIT_KALL = 2048     # harmonics summed in the fit's prior (the ring means of g*)
+FIT_SMOOTH = 1e-6   # weight of the fit's penalty on the second differences of the ring levels
 W_A = 0
 W_M = W_A + N_FIT
 W_R, W_WT, W_RHS, W_X, W_X0, W_SC, W_BPS, W_PASS = (W_M + W_LS + k for k in range(8))
@@ -722,7 +724,7 @@ def levels_to_heights(taps, q, x, nb):
 
 
 @njit(cache=CACHE, _nrt=False)
-def fit_round_trip(a, aq, theta1, taps, q, xi_, work):
+def fit_round_trip(a, aq, theta1, taps, q, alone, xi_, work):
     """Refit line q's core scale and ring levels so that the round trip
     (bridge line x nut line) has the modal string's gain exp(-a k theta1) at the
     harmonics k = 0 .. N_FIT - 1 (a: the round trip's Poisson half-width, samples).
@@ -767,7 +769,7 @@ def fit_round_trip(a, aq, theta1, taps, q, xi_, work):
     sc = work[W_SC, :nu]
     for k in range(kf):
         th = k * theta1
-        gb = line_gain(taps, o, mb, nbb, th)
+        gb = 1.0 if alone else line_gain(taps, o, mb, nbb, th)
         core = 0.0
         for j in range(-mn, mn + 1):
             core += taps[q, j + mn] * math.cos(th * j)
@@ -791,7 +793,8 @@ def fit_round_trip(a, aq, theta1, taps, q, xi_, work):
         if wt[k] > 0.0:
             rho = r[k] * math.exp(aq * k * theta1)
             break
-    kall = int(math.pi / theta1)
+    kall = min(int(math.pi / theta1), FIT_KALL)
+    xi_[XI_WORK] += (nb + 1) * kall + kf * (2 * mn + 1 + 2 * nb + 2 * (mb + nbb))
     # sum_k c_k sin(k theta1 e) / (k theta1) at every ring edge e, sin(k x) by Chebyshev's
     # recurrence sin((k + 1) x) = 2 cos(x) sin(k x) - sin((k - 1) x) (rows of the passivity
     # grid's scratch, free until the first attempt)
@@ -849,10 +852,12 @@ def fit_attempt(ridge, A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
     """One fit of fit_round_trip at one ridge weight, written into line q's taps; returns
     whether the line is passive.
 
-    min |diag(wt) (A x - r)|^2 + ridge |diag(sc) (x - x0)|^2, as one stacked system solved
+    min |diag(wt) (A x - r)|^2 + ridge |diag(sc) (x - x0)|^2 + FIT_SMOOTH |sc D2 (x - x0)|^2
+    (D2: second differences of the ring levels), as one stacked system solved
     by Householder QR (the normal equations would square its condition).  The core taps
     carry the scale of the previous attempt, kept in work[W_SC, nu] (1 at the first)."""
-    nr = kf + nu
+    nd = max(nu - 3, 0)
+    nr = kf + nu + nd
     M = work[W_M:W_M + nr, :nu]
     rhs = work[W_RHS, :nr]
     x = work[W_X, :nu]
@@ -867,7 +872,20 @@ def fit_attempt(ridge, A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
             M[kf + i, j] = 0.0
         M[kf + i, i] = sr * sc[i]
         rhs[kf + i] = sr * sc[i] * x0[i]
+    # smoothness: the second differences of the levels' departures from the prior (without
+    # it the levels take up what the 31 harmonics leave free with an alternating pattern
+    # that resonates above the 30th harmonic: gains of 0.09 where the string has 2e-3)
+    ss = math.sqrt(FIT_SMOOTH) * sc[1]
+    for i in range(nd):
+        row = kf + nu + i
+        for j in range(nu):
+            M[row, j] = 0.0
+        M[row, i + 1] = ss
+        M[row, i + 2] = -2.0 * ss
+        M[row, i + 3] = ss
+        rhs[row] = ss * (x0[i + 1] - 2.0 * x0[i + 2] + x0[i + 3])
     lsq_householder(M, rhs, x, nr, nu)
+    xi_[XI_WORK] += 2 * nr * nu * nu
     levels_to_heights(taps, q, x, nb)
     for j in range(2 * mn + 1):
         taps[q, j] *= x[0] / work[W_SC, nu]
@@ -1183,18 +1201,23 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
         half = math.pi / theta1                  # half the fundamental's period, samples
         q = 1 if dn >= db else 0                 # the longer line takes the round trip
         ring = NUT_RING / dt
-        hB = line_loss(aB, db, theta1, -1.0, dt, mmax, taps, 0, xi_, work, ring * (1 - q),
-                       half if q == 0 else db)
-        hN = line_loss(aN, dn, theta1, -1.0, dt, mmax, taps, 1, xi_, work, ring * q,
-                       half if q == 1 else dn)
+        hB = line_loss(aB, db, theta1, -1.0, dt, mmax, taps, 0, xi_, work, ring, half if q == 0 else db)
+        hN = line_loss(aN, dn, theta1, -1.0, dt, mmax, taps, 1, xi_, work, ring, half if q == 1 else dn)
         ok = hB != -1.0 and hN != -1.0
-        if hB > 0.0 and hN > 0.0 and not fit_round_trip(aB + aN, aN if q == 1 else aB, theta1, taps, q, xi_,
-                                                                   work):
-            # no passive fit: line q's own kernel, the fundamental made exact if it can be
-            hS = hB if q == 1 else hN
+        if ok:
+            # the short line: its own path's gains, as near as its reach allows
+            o = 1 - q
+            ao = aB if o == 0 else aN
+            if not fit_round_trip(ao, ao, theta1, taps, o, True, xi_, work):
+                line_loss(ao, db if o == 0 else dn, theta1, -1.0, dt, mmax, taps, o, xi_, work, ring,
+                          db if o == 0 else dn)
+            # the long line: the round trip
             aq = aN if q == 1 else aB
-            line_loss(aq, dn if q == 1 else db, theta1, math.exp(-(aB + aN) * theta1) / hS, dt, mmax,
-                      taps, q, xi_, work, 0.0, dn if q == 1 else db)
+            if not fit_round_trip(aB + aN, aq, theta1, taps, q, False, xi_, work):
+                # no passive fit: line q's own kernel, the fundamental made exact if it can be
+                hS = line_gain(taps, o, xi_[XI_MB + o], xi_[XI_NBOXB + o], theta1)
+                line_loss(aq, dn if q == 1 else db, theta1, math.exp(-(aB + aN) * theta1) / hS, dt, mmax,
+                          taps, q, xi_, work, 0.0, dn if q == 1 else db)
     if not ok:                                   # no damping (identity), or no room for line_loss
         xi_[XI_NBOXB] = 0
         xi_[XI_NBOXN] = 0

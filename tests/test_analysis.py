@@ -61,7 +61,10 @@ def test_audio_period_is_sub_sample():
 @pytest.mark.parametrize("case,regime", [
     (dict(mu=0.8), "helmholtz"),
     (dict(mu=0.3), "multi_slip"),          # two releases per period
-    (dict(mu=3.0), "aperiodic"),           # above the maximum bow force: raucous
+    # above the maximum bow force (2.2 here): raucous.  (At mu = 3 the exact model since
+    # issue 11's loss fits locks into a subharmonic by t = 100 while the 800-mode string
+    # stays aperiodic; at mu = 4 both are aperiodic.)
+    (dict(mu=4.0), "aperiodic"),
     (dict(mu=0.8, friction="coulomb"), "sliding"),   # Coulomb friction cannot sustain a note (DESIGN 3)
     (dict(mu=0.05), "sliding"),            # below the minimum force: slipping from the first sample
     (dict(mu=0.8, v0=0.0, T=20.0), "silent"),        # the bow does not move

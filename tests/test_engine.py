@@ -122,38 +122,40 @@ def test_exact_damped_event_times_converge_under_step_refinement():
     for f in (4, 16, 64):
         assert list(runs[f]["kind"]) == list(ref["kind"])
         err[f] = np.max(np.abs(runs[f]["time"] - ref["time"])) / dt
-    # measured (audio steps): 4x 0.021, 16x 0.0042, 64x 0.0003 (second order from 16x on)
-    assert err[4] < 0.03 and err[16] < 0.006 and err[64] < 0.001, err
-    # At the audio step itself: the first six events (to t = 4.1; the transient then passes
-    # close by an extra slip, which the string does not take, see the test below) at steps
-    # within 3 % of 2*220/48000.  Measured: 0.26, 0.19, 0.96, 0.13, 0.29 audio steps at
-    # 0.97, 0.99, 1, 1.01, 1.03 (before issue 11's loss filters: 0.09 at 1; their bridge line
-    # was lossier, so its waves were smoother, and its transient took a slip the string does
-    # not).  At exactly 1 the fourth event is 0.95 steps early: a corner arrives where the
-    # reconstruction's jump detection (SR_RATIO) switches (docs/engine.md, known limits).
-    e1 = []
-    for f in (0.97, 0.99, 1.0, 1.01, 1.03):
-        ev = simulate("exact", p, 4.2, dt=dt / f, outputs=["contact_velocity"], block_size=8192).events[:6]
-        assert list(ev["kind"]) == list(ref["kind"][:6])
-        e1.append(np.max(np.abs(ev["time"] - ref["time"][:6])) / dt)
-    assert np.median(e1) < 0.4 and max(e1) < 1.2, e1
+    # measured (audio steps): 4x 0.050, 16x 0.012, 64x 0.0009: second order from 16x on
+    # (x13 per 4x refinement); before issue 11's loss fits 0.0105, 0.0011, 0.0002 (the fitted
+    # rings' fractional edges make the step's error constant larger, not its order)
+    assert err[4] < 0.08 and err[16] < err[4] / 3 and err[64] < err[16] / 8 and err[64] < 0.0015, err
+    # measured against the 800-mode string in the test below: 4x 1.46, 64x 1.41 audio steps
 
 
-def test_exact_damped_transient_follows_the_modal_string():
-    # the same transient against an independent reference, the 800-mode string (N = 800 and
-    # 1600 agree to 0.15 audio steps here): the same 14 events in the same order, each within
-    # 2 audio steps (measured at 4x: at most 1.45).  The loss filters before issue 11 (the
-    # bridge line's fundamental pinned, the round trip fitted on 5-13 geometric boxes) took
-    # an extra slip at t = 4.45 that the string does not take.
-    p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, friction=HYP)
-    dt = 2 * 220 / 48000
-    ev = simulate("exact", p, 8.0, dt=dt / 4, outputs=["contact_velocity"], block_size=8192).events[:14]
+def _modal_transient():
     m = modal_string(0.8, 0.1, 0.2, beta=0.01, friction=HYP, n_modes=800, dt=1 / 4000, duration=8.0,
                      output_every=50)
     t, k = events_of(m)
     t, k, _ = debounce(t, k, 4.0 / 800)
+    return t, k
+
+
+def test_exact_damped_transient_follows_the_modal_string():
+    # the same transient against an independent reference, the 800-mode string (N = 800 and
+    # 1600 agree to 0.15 audio steps here).  At 4x the audio rate: the same 14 events in the
+    # same order, each within 2 audio steps (measured 1.46).  At the audio step itself and
+    # steps within 3 % of it: the first six events (to t = 4.1; then the transient passes by a
+    # slip the string does not take, and takes it at the audio step) within 1.5 audio steps
+    # (measured 1.18-1.20).  The loss filters before issue 11 (the bridge line's fundamental
+    # pinned, the round trip fitted on 5-13 geometric boxes) released first at t = 1.361 where
+    # the string does at 1.306 (6 audio steps) and took the extra slip at every step.
+    p = dict(mu=0.8, v0=0.1, xi=0.2, beta=0.01, friction=HYP)
+    dt = 2 * 220 / 48000
+    t, k = _modal_transient()
+    ev = simulate("exact", p, 8.0, dt=dt / 4, outputs=["contact_velocity"], block_size=8192).events[:14]
     assert list(ev["kind"]) == list(k[:14])
     assert np.max(np.abs(ev["time"] - t[:14])) < 2 * dt
+    for f in (0.97, 0.99, 1.0, 1.01, 1.03):
+        ev = simulate("exact", p, 4.2, dt=dt / f, outputs=["contact_velocity"], block_size=8192).events[:6]
+        assert list(ev["kind"]) == list(k[:6])
+        assert np.max(np.abs(ev["time"] - t[:6])) < 1.5 * dt, f
 
 
 @pytest.mark.parametrize("fs", [48000.0, 192000.0])

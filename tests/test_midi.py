@@ -527,11 +527,14 @@ def _sha(x):
 
 def test_bank_performance_is_the_per_string_path():
     """render_midi (fit_table=False) equals the one-Voice-per-string performer bit for bit:
-    sha256 recorded with that path (commit 4cea82c's stream and voicepool, today's kernels)."""
+    sha256 recorded with that path (commit 4cea82c's stream and voicepool, the kernels of the
+    day).  Re-pinned for issue 11's loss filters (a change of the exact model, see
+    tests/test_render_pinned.py); the bank and stream code the equality was shown for are
+    unchanged since, and tests/test_voicebank.py checks bank = lone voices bit for bit."""
     from pathlib import Path
     ex = Path(__file__).resolve().parents[1] / "examples" / "midi"
-    pinned = {"double_stops.mid": "f449080cd5ed8403a203430b8b3f0ffa336468c67e97751e7c91e2e66d637f65",
-              "legato_bend.mid": "2af9c2ed80c40f29a31894c9e0c34360d75a0433b721c1ebf6933553eadd05c0"}
+    pinned = {"double_stops.mid": "ff1ca6a42911589843fd113917ebd92c0fc513c4bdd9c177cdebe32e1aaf8f0b",
+              "legato_bend.mid": "363a8b85d2261deca6706486e231ed82e58abdc3fed8a49360120fe958a22d23"}
     for name, sha in pinned.items():
         if not (ex / name).exists():
             pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")

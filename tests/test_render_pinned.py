@@ -20,7 +20,14 @@ bit-identical to lone voices).  The dynamics are untouched (events and contact v
 bit-identical: pitch, regime and decay unchanged); the bridge force moved by 0.57 % rms
 (single samples at the corners up to 11 % of the peak; the difference's spectrum -55 dB
 under the signal's) on a steady default note, 1e-6 rms with a vibrato.  The rom and the
-friction output are unchanged.  Nothing else may move these hashes.
+friction output are unchanged.
+
+Re-pinned a third time, on purpose, for the exact model's new loss filters (issue 11: each
+line's staircase fitted, the short line to its own path's gains, the long line to the round
+trip; docs/engine.md).  That is a change of the model, not of rounding: the default note
+plays +2.23 cents flat instead of +2.01 (from the audio, `bowsynth analyze`), nearer the
+800-mode string over the grid of docs/rom-vs-string.md.  The rom is unchanged (its hash
+stands).  Nothing else may move these hashes.
 """
 import hashlib
 
@@ -32,17 +39,17 @@ from bowsynth.audio import render, render_full
 
 PINNED = {
     "default": (dict(preset="default", duration=0.3),
-                "55e3bed9c47f17ecfe1300ec88891c92e0426e8bd09596c7a3ec10977d1b3612"),
+                "f3e1102d79a74b356b6b79764573f991ce62c96f82f029d2173ae47656e5948d"),
     "vib_gliss": (dict(preset="violin_a", duration=0.4,
                        controls={"pitch": "0:0, 0.1:0, 0.3:2", "vibrato_rate": 6.0,
                                  "vibrato_depth": "0:0, 0.1:20"}),
-                  "08d5e56028b642c6b837981814e22ee219faaf886ae744c73308487a4122f6ae"),
+                  "aa5fcf54d3d049bcd4de75c88d6dd16a42b4aa50f8701e921f4ff7e7cd819f75"),
     "rom": (dict(preset="default", duration=0.15, model="rom"),
             "28ae6953338bbbd78a291a6f57c724d75371980dc89ce0ea469892e0af71866e"),
     "paper": (dict(preset="paper_linear_vw", duration=0.2, gain=0.0),
-              "fe53e34f5b50ae225bb9fa7ff512cbfd789fe13482d3dcae52d41ecd1916fb80"),
+              "a782c9d492f94f32f78c9dc6af0ed8eb4e9971df99d6b57154652621b96937cd"),
     "cello_body_friction": (dict(preset="cello_c", duration=0.3, output="friction"),
-                            "ef3c0f97da84739ed2ee0afc798de372dc37a4c59b103863f03c25a8d5f7de12"),
+                            "0a2b30a283210a4e517d87125424102329ae7c988102068ef041c372ab91f5c8"),
 }
 
 
