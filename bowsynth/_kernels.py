@@ -69,7 +69,7 @@ L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_SIG, L_ROWS = 0, 1, 2, 3, 4, 5, 6, 7
 # line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q
 T_BOXR, T_BOXH, T_ROWS = 3, 4, 7
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
-NUT_RING = 1.0 / 48.0   # time: ring width of the nut line's staircase (the round trip's fit)
+NUT_RING = 1.0 / 48.0   # time: ring width of the fitted lines' staircases (fit_round_trip)
 MAX_BOXES = 64
 T_CORE = 0.25      # time: longest core of the loss kernel (taps), the rest is boxes
 A_TINY = 1e-15     # samples: a loss kernel narrower than this is the identity (it differs from
@@ -613,8 +613,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work, ring, rma
     ``rmax`` samples), whose levels are the kernel's mean over each ring (the
     1/t^2 tail that the modal damping's |w| law needs at the low harmonics):
     geometric radii (ratio ~BOX_RATIO) when ``ring`` = 0, else rings of
-    width ~``ring`` samples (the nut line, whose levels fit_round_trip then
-    refits).  t_c and the radii are fixed in time, not in samples, so a finer
+    width ~``ring`` samples (whose levels fit_round_trip then refits).  t_c and the radii are fixed in time, not in samples, so a finer
     step only samples the same kernel more finely: results converge under step
     refinement.  The gain at DC is made exactly 1 (the Poisson kernel loses
     nothing at w = 0, and each line needs exactly that: the static shape under
@@ -725,32 +724,28 @@ def levels_to_heights(taps, q, x, nb):
 
 @njit(cache=CACHE, _nrt=False)
 def fit_round_trip(a, aq, theta1, taps, q, alone, xi_, work):
-    """Refit line q's core scale and ring levels so that the round trip
-    (bridge line x nut line) has the modal string's gain exp(-a k theta1) at the
-    harmonics k = 0 .. N_FIT - 1 (a: the round trip's Poisson half-width, samples).
+    """Refit line q's core scale and ring levels (docs/engine.md, "The round trip, line by
+    line") so that its gains at the harmonics k = 0 .. N_FIT - 1 are exp(-a k theta1) /
+    H_other(k): with ``alone`` H_other = 1 and a = aq, line q's own path (the short line,
+    as near as its reach allows); else the round trip (a: its Poisson half-width, samples)
+    through the other line as it is (the long line, q = 1 for xi < 1/2).
 
-    q is the longer line (the nut line for xi < 1/2).  The other line is
-    short: its own kernel, truncated at its delay with DC gain 1, cannot
-    follow the |w| law below its first resonance (its cusp at w = 0 is cut
-    off; it loses 1-16 % too little at the low harmonics).  Its kernel is left
-    as it is, and line q, whose rings of width NUT_RING reach out to half the
-    fundamental's period (beyond it a kernel only repeats what the harmonics
-    see), takes the round trip: its gain at harmonic k must be
-    exp(-a k theta1) / H_short(k).  The exact kernel with those gains, the
-    periodic function of the period 2 pi / theta1, is positive everywhere, so
-    the target is reachable by a passive nut line.  Weighted least squares on
-    the gains, each harmonic weighted by the inverse of its decay per round
-    trip (so the residual is the relative error of the decay rate; floor 1e-3),
-    DC 1e4, with a ridge term toward a prior (levels relative to its first
-    ring): the core as line_loss made it and the rings at the means of g*, so
-    that what the harmonics leave free follows the same kernel at every step
-    (results converge under step refinement; without it the free directions
-    were rounding noise), tried at FIT_RIDGES in turn until the line is passive
-    (kernel_is_passive); then DC exactly 1 (the widest box takes the last
-    ~1e-8).  Harmonics beyond N_FIT keep what the fit leaves (measured in
-    benchmarks/loss_filter.py).  Returns False when no ridge gives a passive
-    filter (the caller then keeps the line's own kernel).  A harmonic at which the
-    short line alone is already as lossy as the round trip is left out.
+    The short line, truncated at its delay with DC gain 1, cannot follow the |w| law below
+    its first resonance (its cusp at w = 0 is cut off).  The long line's rings of width
+    NUT_RING reach out to half the fundamental's period (beyond it a kernel only repeats
+    what the harmonics see); the exact kernel with the round trip's gains, the periodic
+    function g* of the period 2 pi / theta1, is positive everywhere, so the target is
+    reachable by a passive line.  Weighted least squares on the gains, each harmonic
+    weighted by the inverse of its decay (the residual is the relative error of the decay
+    rate; floor 1e-3), DC 1e4, toward a prior: the core as line_loss made it and the rings
+    at the means of g* (aq continues its gains above N_FIT), so that what the harmonics
+    leave free follows the same kernel at every step (results converge under step
+    refinement; without it the free directions were rounding noise); fit_attempt.  The
+    smallest of FIT_RIDGES that leaves the line passive (kernel_is_passive) is found by
+    bisection; then DC exactly 1 (the widest box takes the last ~1e-8).  A harmonic at
+    which the other line alone is already as lossy as the target is left out.  Harmonics
+    beyond N_FIT keep what the fit leaves (benchmarks/loss_filter.py).  Returns False when
+    no ridge gives a passive filter (the caller then keeps the line's own kernel).
     """
     o = 1 - q
     mb = xi_[XI_MB + o]
@@ -886,6 +881,8 @@ def fit_attempt(ridge, A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
         rhs[row] = ss * (x0[i + 1] - 2.0 * x0[i + 2] + x0[i + 3])
     lsq_householder(M, rhs, x, nr, nu)
     xi_[XI_WORK] += 2 * nr * nu * nu
+    if not x[0] > 0.0:                       # a core of no or negative weight: not a loss kernel
+        return False
     levels_to_heights(taps, q, x, nb)
     for j in range(2 * mn + 1):
         taps[q, j] *= x[0] / work[W_SC, nu]
@@ -893,7 +890,7 @@ def fit_attempt(ridge, A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
     # the DC gain exactly 1 (see line_loss): the widest box takes the last ~1e-8
     h0 = line_gain(taps, q, mn, nb, 0.0)
     taps[hrow, nb - 1] += (1.0 - h0) / box_gain(taps[T_BOXR + 2 * q, nb - 1], 0.0)
-    return x[0] > 0.0 and kernel_is_passive(taps, q, mn, nb, xi_, work)
+    return kernel_is_passive(taps, q, mn, nb, xi_, work)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1187,10 +1184,11 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     """Fit the loss filters of the bridge, nut and bridge-output lines (delays in samples).
 
     Each line gets its own path's Poisson kernel (line_loss; half-width
-    beta * path / w'^2, in samples beta * delay / w'); the longer line (the nut
-    line for xi < 1/2) then makes the round trip's gain exact at the harmonics
-    up to the 30th (fit_round_trip).  Without
-    damping, or with kernels narrower than A_TINY samples, every filter is the identity.
+    beta * path / w'^2, in samples beta * delay / w') on uniform rings; the shorter line's
+    is then fitted to its own path's gains as near as its reach allows, and the longer
+    line's (the nut line for xi < 1/2) to the round trip's, exact at the harmonics up to the
+    30th (fit_round_trip).  Without damping, or with kernels narrower than A_TINY samples,
+    every filter is the identity.
     """
     theta1 = math.pi * om * dt
     truncated_loss(beta, om, dt, do, mmax, theta1, taps, 2, xi_)     # bridge output
