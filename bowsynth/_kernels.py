@@ -1837,6 +1837,16 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
     return ne
 
 
+@njit(cache=CACHE, _nrt=False, inline="always")
+def outputs_finite(out, s0, s1):
+    """Whether a voice's three output rows are finite over the samples s0 .. s1 - 1."""
+    for r in range(3):
+        for s in range(s0, s1):
+            if not math.isfinite(out[r, s]):
+                return False
+    return True
+
+
 @njit(cache=CACHE, _nrt=False)
 def exact_process_bank(ctrl, nsamp, active, xv, law, buf, taps, xf, xi_, cells, cidx, work, out,
                        ev_t, ev_k, ev_lb, ev_la, mmax, bridge, gamma_, ne, ftab, fkey, fint,
@@ -1900,11 +1910,8 @@ def exact_process_bank(ctrl, nsamp, active, xv, law, buf, taps, xf, xi_, cells, 
             k = exact_process(ctrl[v], sb, s1, law[v], buf[e], taps[e], xf[e], xi_[e], cells[e],
                               cidx[e], work[e], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v], ne[v],
                               mmax[e], bridge[e], gamma_[e], ftab[e], fkey[e], fint[e])
-            if k >= 0:
-                for r in range(3):
-                    for s in range(sb, s1):
-                        if not math.isfinite(out[v, r, s]):
-                            k = ERR_NONFINITE
+            if k >= 0 and not outputs_finite(out[v], sb, s1):
+                k = ERR_NONFINITE
             ne[v] = k
         s0 = s1
     sched[0] += nsamp
@@ -2904,11 +2911,8 @@ def rom_process_bank(ctrl, nsamp, active, rv, law, gamma_, eps, nsub, y, xf, xi_
         ph = phi_dt[5 * o0:5 * o0 + 5 * nm].reshape((5, nm))
         k = rom_run(ctrl[v], sb, nsamp, law[v], gamma_[r], eps[r], nsub[r], y[r], xf[r], xi_[r], cf[r],
                     z, ph, lin[r], lin_h[r], work[r], out[v], ev_t[v], ev_k[v], ev_lb[v], ev_la[v], 0)
-        if k >= 0:
-            for q in range(3):
-                for s in range(sb, nsamp):
-                    if not math.isfinite(out[v, q, s]):
-                        k = ERR_NONFINITE
+        if k >= 0 and not outputs_finite(out[v], sb, nsamp):
+            k = ERR_NONFINITE
         ne[v] = k
         if k < 0:
             failed += 1
