@@ -27,7 +27,9 @@ line's staircase fitted, the short line to its own path's gains, the long line t
 trip; docs/engine.md).  That is a change of the model, not of rounding: the default note
 plays +2.23 cents flat instead of +2.01 (from the audio, `bowsynth analyze`), nearer the
 800-mode string over the grid of docs/rom-vs-string.md.  The rom is unchanged (its hash
-stands).  Nothing else may move these hashes.
+stands).  (The cello's hash moved once more with the fit's guard against a core of no
+weight: an attempt it refuses no longer passes through the core taps' chain of scale
+ratios, a rounding-level change of the accepted fit.)  Nothing else may move these hashes.
 """
 import hashlib
 
@@ -49,7 +51,7 @@ PINNED = {
     "paper": (dict(preset="paper_linear_vw", duration=0.2, gain=0.0),
               "a782c9d492f94f32f78c9dc6af0ed8eb4e9971df99d6b57154652621b96937cd"),
     "cello_body_friction": (dict(preset="cello_c", duration=0.3, output="friction"),
-                            "0a2b30a283210a4e517d87125424102329ae7c988102068ef041c372ab91f5c8"),
+                            "6a272adaa9b633d4087103eab2ed2755949e4558648f9f24cffca3ec44bf3e45"),
 }
 
 
