@@ -21,7 +21,6 @@ Prints one line per point and the summary; ``--json`` keeps the rows (rom_vs_str
 import argparse
 import json
 import math
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -31,14 +30,11 @@ from bowsynth.analysis import analyse_events, debounce, events_of
 from bowsynth.engine import simulate
 from bowsynth.experiments import schelleng_limits
 from bowsynth.reference import modal_string
+from rom_vs_string import DT_AUDIO as DT, F0, FS, HYP, REF, T_MODAL as T, W
 
-F0, FS = 220.0, 48000.0
-DT = 2 * F0 / FS
-T, W = 240.0, 40.0
-REF = (800, 1.0 / 4000)
 CHECK = (1600, 1.0 / 8000)
 LAWS = {
-    "hyp 0.5/0.05": {"law": "hyperbolic", "ratio": 0.5, "vc": 0.05},
+    "hyp 0.5/0.05": HYP,
     "exp 0.3/0.1": {"law": "exponential", "ratio": 0.3, "vc": 0.1},
     "hyp 0.7/0.02": {"law": "hyperbolic", "ratio": 0.7, "vc": 0.02},
 }
@@ -164,4 +160,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main() and 0)
+    main()

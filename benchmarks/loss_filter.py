@@ -16,19 +16,16 @@ import math
 import numpy as np
 
 from bowsynth import _kernels as K
+from bowsynth.engine import Voice
 
 
 def fitted_lines(beta, xi, dt):
-    """The exact model's two loss filters for these controls: (taps, xi_)."""
-    xf = np.zeros(K.XF_LEN)
-    xi_ = np.zeros(K.XI_LEN, dtype=np.int64)
-    xi_[K.XI_GRANT] = -1                                   # fit at once (no fit table)
-    mmax = int(math.ceil(K.T_CORE / dt)) + 3
-    taps = np.zeros((K.T_ROWS, 2 * mmax + 1))
-    ctrl = np.array([[0.1], [0.8], [xi], [dt], [beta], [0.5], [0.05]])
-    K.exact_coefs(ctrl, 0, K.LAW_HYPERBOLIC, xf, xi_, taps, mmax, (1 << 20) - 1, np.zeros(K.W_SHAPE),
-                  np.zeros((0,) + taps.shape), np.zeros((0, 3)), np.zeros((0, K.N_FIT_INT), dtype=np.int64))
-    return taps, xi_
+    """The exact model's two loss filters for these controls: (taps, xi_) of a Voice after
+    its first sample (the filters are fitted there)."""
+    v = Voice("exact", dict(mu=0.8, v0=0.1, xi=xi, beta=beta,
+                            friction={"law": "hyperbolic", "ratio": 0.5, "vc": 0.05}), dt=dt)
+    v.process(1)
+    return v.taps, v.xi
 
 
 def line_gain(taps, xi_, q, th):

@@ -633,19 +633,12 @@ def grid_section(p, grid, before=None):
       "double-slip points. Δ = exact - string in cents, where both are in the same regime"
       + (" (`before`: the loss filters before issue 11, same grid)." if old else "."))
     p("")
-    hz = [r for r in rows if r["modal"]["regime"] in ("helmholtz", "helmholtz_mod") and dcents(r) == dcents(r)]
-    ms = [r for r in rows if r["modal"]["regime"] == "multi_slip" and dcents(r) == dcents(r)]
-    bad = [r for r in rows if dcents(r) != dcents(r)]
-
-    def worst(rs, d):
-        return max((abs(d(r)) for r in rs), default=float("nan"))
-    p(f"* Helmholtz points (string in Helmholtz motion, same regime): {len(hz)}, |Δ| median "
+    p(f"* Helmholtz points (string in Helmholtz motion, same regime): {s['helmholtz_n']}, |Δ| median "
       f"{s['helmholtz_median']:.2f}, worst {s['helmholtz_worst']:.2f} cents.")
-    p(f"* Multiple-slip points (same regime and period): {len(ms)}, worst |Δ| {s['multi_worst']:.2f} cents.")
-    p(f"* Regime or period differs from the string's: {len(bad)} of {len(rows)}.")
+    p(f"* Multiple-slip points (same regime and period): {s['multi_n']}, worst |Δ| {s['multi_worst']:.2f} cents.")
+    p(f"* Regime or period differs from the string's: {s['mismatches']} of {len(rows)}.")
     if old:
-        ob = [old[k] for k in old]
-        so = summary(ob)
+        so = summary(before["rows"])
         p(f"* Before: Helmholtz {so['helmholtz_n']} points, median {so['helmholtz_median']:.2f}, worst "
           f"{so['helmholtz_worst']:.2f} cents; multiple slip {so['multi_n']}, worst {so['multi_worst']:.2f} cents; "
           f"{so['mismatches']} regime mismatches.")
@@ -687,6 +680,12 @@ def source_hash():
     return h.hexdigest()
 
 
+def grid_flags(args):
+    """The command line's --grid / --grid-before part, as given."""
+    return (f" --grid {args.grid}" if args.grid else "") + \
+        (f" --grid-before {args.grid_before}" if args.grid_before else "")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="3-point grid, no long-run check")
@@ -704,8 +703,7 @@ def main(argv=None):
         import pickle
         with open(args.load, "rb") as fh:
             rows, unc, longrun, dtcheck, runtime, cmd, version = pickle.load(fh)
-        cmd = cmd.split(" --grid")[0] + (f" --grid {args.grid}" if args.grid else "") + \
-            (f" --grid-before {args.grid_before}" if args.grid_before else "")
+        cmd = cmd.split(" --grid")[0] + grid_flags(args)
         out = args.out or default_out
         write_doc(rows, unc, longrun, dtcheck, cmd, runtime, out, version, exact_grid, grid_before)
         print("wrote", out)
@@ -763,8 +761,7 @@ def main(argv=None):
     if source_hash() != src0:
         version += " (WARNING: bowsynth/ changed during the run; re-run)"
         print("WARNING: bowsynth/ sources changed during the run", file=sys.stderr)
-    cmd = "PYTHONPATH=. python3 benchmarks/rom_vs_string.py" + (" --quick" if args.quick else "") + \
-        (f" --grid {args.grid}" if args.grid else "") + (f" --grid-before {args.grid_before}" if args.grid_before else "")
+    cmd = "PYTHONPATH=. python3 benchmarks/rom_vs_string.py" + (" --quick" if args.quick else "") + grid_flags(args)
     if args.save:
         import pickle
         strip = [{k_: v for k_, v in r.items() if not k_.endswith("_sig")} for r in rows]

@@ -69,14 +69,14 @@ L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_SIG, L_ROWS = 0, 1, 2, 3, 4, 5, 6, 7
 # line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q
 T_BOXR, T_BOXH, T_ROWS = 3, 4, 7
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
-NUT_RING = 1.0 / 48.0   # time: ring width of the fitted lines' staircases (fit_round_trip)
+FIT_RING = 1.0 / 48.0   # time: ring width of the lines' staircases (fit_line_gains)
 MAX_BOXES = 64
 T_CORE = 0.25      # time: longest core of the loss kernel (taps), the rest is boxes
 A_TINY = 1e-15     # samples: a loss kernel narrower than this is the identity (it differs from
                    # it by ~A_TINY; below ~3e-17 1 - exp(-a pi) rounds to 0 and the Poisson
                    # formulas lose every digit)
 # work of the loss refits forced by a shrinking delay (exact_tension), in units of 2^20
-# operations (~3 ms): what the loss fits spent (XI_WORK) plus the core taps; at most
+# operations (~3 ms): what the loss fits spent (XI_WORK: least squares, passivity grids); at most
 # REFIT_DEBT_MAX units in a burst and REFIT_DEBT_DECAY per sample sustained, else ERR_WORK
 REFIT_UNIT = float(1 << 20)
 REFIT_DEBT_MAX = 256.0
@@ -613,7 +613,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work, ring, rma
     ``rmax`` samples), whose levels are the kernel's mean over each ring (the
     1/t^2 tail that the modal damping's |w| law needs at the low harmonics):
     geometric radii (ratio ~BOX_RATIO) when ``ring`` = 0, else rings of
-    width ~``ring`` samples (whose levels fit_round_trip then refits).  t_c and the radii are fixed in time, not in samples, so a finer
+    width ~``ring`` samples (whose levels fit_line_gains then refits).  t_c and the radii are fixed in time, not in samples, so a finer
     step only samples the same kernel more finely: results converge under step
     refinement.  The gain at DC is made exactly 1 (the Poisson kernel loses
     nothing at w = 0, and each line needs exactly that: the static shape under
@@ -723,7 +723,7 @@ def levels_to_heights(taps, q, x, nb):
 
 
 @njit(cache=CACHE, _nrt=False)
-def fit_round_trip(a, aq, theta1, taps, q, alone, xi_, work):
+def fit_line_gains(a, aq, theta1, taps, q, alone, xi_, work):
     """Refit line q's core scale and ring levels (docs/engine.md, "The round trip, line by
     line") so that its gains at the harmonics k = 0 .. N_FIT - 1 are exp(-a k theta1) /
     H_other(k): with ``alone`` H_other = 1 and a = aq, line q's own path (the short line,
@@ -732,7 +732,7 @@ def fit_round_trip(a, aq, theta1, taps, q, alone, xi_, work):
 
     The short line, truncated at its delay with DC gain 1, cannot follow the |w| law below
     its first resonance (its cusp at w = 0 is cut off).  The long line's rings of width
-    NUT_RING reach out to half the fundamental's period (beyond it a kernel only repeats
+    FIT_RING reach out to half the fundamental's period (beyond it a kernel only repeats
     what the harmonics see); the exact kernel with the round trip's gains, the periodic
     function g* of the period 2 pi / theta1, is positive everywhere, so the target is
     reachable by a passive line.  Weighted least squares on the gains, each harmonic
@@ -844,7 +844,7 @@ def fit_round_trip(a, aq, theta1, taps, q, alone, xi_, work):
 
 @njit(cache=CACHE, _nrt=False)
 def fit_attempt(ridge, A, r, wt, x0, sc, kf, nu, taps, q, mn, nb, xi_, work):
-    """One fit of fit_round_trip at one ridge weight, written into line q's taps; returns
+    """One fit of fit_line_gains at one ridge weight, written into line q's taps; returns
     whether the line is passive.
 
     min |diag(wt) (A x - r)|^2 + ridge |diag(sc) (x - x0)|^2 + FIT_SMOOTH |sc D2 (x - x0)|^2
@@ -1004,13 +1004,17 @@ def loss_refit_needed(xf, xi_, beta, xi, dt, db, dn, do):
 
 @njit(cache=CACHE, _nrt=False, inline="always")
 def filters_fit(xi_, db, dn, do):
-    """Whether the voice's current loss filters fit the delays (filter_fits, each line)."""
-    for q in range(3):
-        delay = db if q == 0 else (dn if q == 1 else do)
-        if not filter_fits(xi_[XI_MB + q], xi_[XI_NBOXB + q] if q < 2 else 0,
-                           xi_[XI_REACHB + q] if q < 2 else 0, delay):
-            return False
-    return True
+    """Whether the voice's current loss filters fit the delays (lines_fit)."""
+    return lines_fit(xi_[XI_MB], xi_[XI_MN], xi_[XI_MO], xi_[XI_NBOXB], xi_[XI_NBOXN],
+                     xi_[XI_REACHB], xi_[XI_REACHN], db, dn, do)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def lines_fit(mb, mn, mo, nbb, nbn, rb, rn, db, dn, do):
+    """Whether the three lines' filters (core taps a side, boxes, reach) fit their delays
+    (filter_fits): the bridge, nut and bridge-output lines."""
+    return (filter_fits(mb, nbb, rb, db) and filter_fits(mn, nbn, rn, dn)
+            and filter_fits(mo, 0, 0, do))
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
@@ -1078,19 +1082,12 @@ def fit_lookup(xf, xi_, beta, xi, dt, db, dn, do, taps, ftab, fkey, fint, tol):
     bd = 2.0
     for e in range(fkey.shape[0]):
         ld = fkey[e, 2]
-        if ld == 0.0 or abs(dt - ld) > tol * ld:
-            continue
         lb = fkey[e, 0]
         lx = fkey[e, 1]
-        if not fit_within(lb, lx, ld, beta, xi, dt, tol):
+        if ld == 0.0 or not fit_within(lb, lx, ld, beta, xi, dt, tol):
             continue
-        ok = True
-        for q in range(3):
-            delay = db if q == 0 else (dn if q == 1 else do)
-            if not filter_fits(fint[e, q], fint[e, 3 + q] if q < 2 else 0,
-                               fint[e, 5 + q] if q < 2 else 0, delay):
-                ok = False
-        if not ok:
+        fi = fint[e]                          # in FIT_INT order
+        if not lines_fit(fi[0], fi[1], fi[2], fi[3], fi[4], fi[5], fi[6], db, dn, do):
             continue
         dist = max(abs(dt - ld) / ld, abs(xi - lx) / min(lx, 1.0 - lx),
                    abs(beta - lb) / lb if lb > 0.0 else 0.0)
@@ -1187,7 +1184,7 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     beta * path / w'^2, in samples beta * delay / w') on uniform rings; the shorter line's
     is then fitted to its own path's gains as near as its reach allows, and the longer
     line's (the nut line for xi < 1/2) to the round trip's, exact at the harmonics up to the
-    30th (fit_round_trip).  Without damping, or with kernels narrower than A_TINY samples,
+    30th (fit_line_gains).  Without damping, or with kernels narrower than A_TINY samples,
     every filter is the identity.
     """
     theta1 = math.pi * om * dt
@@ -1198,7 +1195,7 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
     if min(aB, aN) > A_TINY:
         half = math.pi / theta1                  # half the fundamental's period, samples
         q = 1 if dn >= db else 0                 # the longer line takes the round trip
-        ring = NUT_RING / dt
+        ring = FIT_RING / dt
         hB = line_loss(aB, db, theta1, -1.0, dt, mmax, taps, 0, xi_, work, ring, half if q == 0 else db)
         hN = line_loss(aN, dn, theta1, -1.0, dt, mmax, taps, 1, xi_, work, ring, half if q == 1 else dn)
         ok = hB != -1.0 and hN != -1.0
@@ -1206,12 +1203,12 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
             # the short line: its own path's gains, as near as its reach allows
             o = 1 - q
             ao = aB if o == 0 else aN
-            if not fit_round_trip(ao, ao, theta1, taps, o, True, xi_, work):
+            if not fit_line_gains(ao, ao, theta1, taps, o, True, xi_, work):
                 line_loss(ao, db if o == 0 else dn, theta1, -1.0, dt, mmax, taps, o, xi_, work, ring,
                           db if o == 0 else dn)
             # the long line: the round trip
             aq = aN if q == 1 else aB
-            if not fit_round_trip(aB + aN, aq, theta1, taps, q, False, xi_, work):
+            if not fit_line_gains(aB + aN, aq, theta1, taps, q, False, xi_, work):
                 # no passive fit: line q's own kernel, the fundamental made exact if it can be
                 hS = line_gain(taps, o, xi_[XI_MB + o], xi_[XI_NBOXB + o], theta1)
                 line_loss(aq, dn if q == 1 else db, theta1, math.exp(-(aB + aN) * theta1) / hS, dt, mmax,
@@ -1585,7 +1582,7 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work,
         spent = xi_[XI_WORK]
         fresh = loss_update(why, beta, om, dt, xi, db, dn, do, mmax, taps, xf, xi_, work, ftab, fkey, fint)
         if why == 2 and fresh:
-            cost = xi_[XI_WORK] - spent + N_FIT * (xi_[XI_MB] + xi_[XI_MN] + 2 * MAX_BOXES + 2)
+            cost = xi_[XI_WORK] - spent       # the fit counts its own operations
             xf[XF_DEBT] += cost / REFIT_UNIT
             if xf[XF_DEBT] > REFIT_DEBT_MAX:
                 return ERR_WORK
@@ -1838,6 +1835,14 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
+def clear_before(out, s1):
+    """Zero a voice's three output rows before sample s1 (a voice that starts inside a block)."""
+    for r in range(3):
+        for s in range(s1):
+            out[r, s] = 0.0
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
 def outputs_finite(out, s0, s1):
     """Whether a voice's three output rows are finite over the samples s0 .. s1 - 1."""
     for r in range(3):
@@ -1882,9 +1887,7 @@ def exact_process_bank(ctrl, nsamp, active, xv, law, buf, taps, xf, xi_, cells, 
         if grants < 0:
             xi_[e, XI_GRANT] = -1
         if active[v]:
-            for r in range(3):
-                for s in range(min(begin[v], nsamp)):
-                    out[v, r, s] = 0.0
+            clear_before(out[v], min(begin[v], nsamp))
     s0 = 0
     while s0 < nsamp:
         clock = sched[0] + s0
@@ -2899,9 +2902,7 @@ def rom_process_bank(ctrl, nsamp, active, rv, law, gamma_, eps, nsub, y, xf, xi_
         ne[v] = 0
         if not active[v]:
             continue
-        for q in range(3):
-            for s in range(min(begin[v], nsamp)):
-                out[v, q, s] = 0.0
+        clear_before(out[v], min(begin[v], nsamp))
         sb = begin[v]
         if sb >= nsamp:
             continue

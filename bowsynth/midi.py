@@ -57,7 +57,7 @@ from .presets import load_preset
 from .instruments import INSTRUMENTS, REACH, TOP_REACH, key_of
 from .validate import choice, integer, number
 from .wavio import (MAX_SEED, Spool, apply_gain, atomic_outputs, check_json_target, check_target, db,
-                    SUBTYPES, json_writer, output_gain, wav_max_frames, write_wav)
+                    DEFAULT_SUBTYPE, SUBTYPES, json_writer, output_gain, wav_max_frames, write_wav)
 
 DEFAULT_FS = 48000
 DEFAULT_TAIL_S = 10.0
@@ -116,16 +116,26 @@ def tick_to_us(tick: int, segs: list, tpb: int) -> Fraction:
     return us0 + Fraction((tick - t0) * tp, tpb)
 
 
+def held_to_the_end(info) -> bool:
+    """Whether a note of the plan's channels (plan_instruments' info) has no note-off."""
+    return any(d.get("unterminated") for d in info.values())
+
+
+def sounding_end(score, info) -> int:
+    """The sample up to which the performance must sound at least: the file's end when a
+    note is held to it (held_to_the_end), else the last note event."""
+    return score.end_sample if held_to_the_end(info) else score.last_note_sample
+
+
 def read_midi(path, fs: int = DEFAULT_FS) -> Score:
     """Read a Standard MIDI File onto the sample grid at ``fs`` (module docstring)."""
     import mido
-    from mido.midifiles.meta import KeySignatureError
     p = Path(path)
     if not p.is_file():
         raise InputFileError(f"{p}: MIDI file not found")
     try:
         mf = mido.MidiFile(str(p))
-    except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError, KeySignatureError) as e:
+    except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError, mido.KeySignatureError) as e:
         why = str(e) or type(e).__name__
         if isinstance(e, EOFError):
             why = "the file ends inside a chunk (truncated)"
@@ -425,7 +435,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     os_f = performance_oversampling(plan, info, fs)
     stream = MidiStream(fs, oversample=os_f, plan=plan, cmap=cm, notices=notices, fit_table=fit_table)
     import mido
-    unterminated = any(d.get("unterminated") for d in info.values())
+    unterminated = held_to_the_end(info)
     if unterminated:
         notices.append("notes without a note-off are released at the end of the file")
     lat = stream.latency
@@ -435,7 +445,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     # after the last note event only controllers, programs and the like remain: once every
     # string is at rest they can make no sound, and the render ends there
     notes_end = score.last_note_sample
-    must = last if unterminated else notes_end
+    must = sounding_end(score, info)
     limit = wav_max_frames(1 if mono else 2, subtype) - lat
     if must >= limit:
         raise InputFileError(f"{score.path}: the performance lasts at least {must / fs:.6g} s "
@@ -553,7 +563,7 @@ def add_subparser(sub):
                    help="longest ring after the last event (default: %(default)s; ends earlier at -90 dB)")
     m.add_argument("--mono", action="store_true", help="fold the stereo mix to mono")
     m.add_argument("--report", metavar="FILE.json", help="also write the per-note report there")
-    m.add_argument("--subtype", choices=("PCM_16", "PCM_24", "FLOAT"), default="PCM_24",
+    m.add_argument("--subtype", choices=SUBTYPES, default=DEFAULT_SUBTYPE,
                    help="WAV sample format (default: %(default)s)")
     m.add_argument("-f", "--force", "--overwrite", dest="overwrite", action="store_true",
                    help="overwrite existing output files")

@@ -86,6 +86,7 @@ ATTACK_PERIODS = 20.0     # bow-speed ramp of a new stroke, in periods of the no
 ATTACK_MAX_S = 0.3        # ... at most this long
 IDLE_DB = -90.0           # a lifted string below this (re its peak) over one cell is put to rest
 CELL = 2048               # internal samples per idle-check cell (fixed absolute grid)
+SLIP_CHUNKS = 64          # sub-blocks of slip times gathered before they go to their notes
 PERCUSSION = 9            # channel 10
 BUSES = ("violin", "cello")
 
@@ -298,7 +299,9 @@ class Performer:
         self._rows = None
 
     def collect_slips(self):
-        """Hand the slip times gathered since the last call to their notes (``NoteRecord.slips``)."""
+        """Hand the slip times gathered since the last call to their notes (``NoteRecord.slips``);
+        block() calls it every SLIP_CHUNKS sub-blocks with slips, a caller that reads the
+        notes calls it once more at the end."""
         if not self._slips:
             return
         serial = np.concatenate([c[0] for c in self._slips])
@@ -325,6 +328,8 @@ class Performer:
             if (self.pos + a) % CELL == 0:
                 self._idle_check(self.pos + a)
         self.pos += n
+        if len(self._slips) >= SLIP_CHUNKS:
+            self.collect_slips()
         return out
 
     def _sub(self, a: int, b: int, out: np.ndarray):
@@ -334,18 +339,18 @@ class Performer:
             self._apply(pos - p0, pos, kind, msg)
         m = b - a
         arr = self.arr
-        if self.bank is None or m == 0:
-            arr.dirty = []
+        if self.bank is None:               # no strings yet (so nothing dirty either)
             return
         ev = []
         first = np.zeros(arr.n + 1, dtype=np.int64)
         for s in arr.dirty:                 # strings with control events (per event, not per string)
             if arr.active[s.row]:
-                ev.extend((s.row, *e) for e in sorted(s.events, key=lambda e: e[0]))   # stable
+                ev.extend((s.row, *e) for e in s.events)
             s.events = []
         arr.dirty = []
         if ev:
-            e = np.array(sorted(ev, key=lambda e: e[0]), dtype=float)          # stable: by string
+            # by string, then by position (stable: events of one sample in the order they came)
+            e = np.array(sorted(ev, key=lambda e: (e[0], e[1])), dtype=float)
             first[1:] = np.cumsum(np.bincount(e[:, 0].astype(np.int64), minlength=arr.n))
             pos, ctl, tgt, ln = e[:, 1].astype(np.int64), e[:, 2].astype(np.int64), e[:, 3], e[:, 4]
         else:

@@ -124,7 +124,7 @@ def _fill_rows_bank(ramp, ev_first, ev_pos, ev_ctl, ev_tgt, ev_len, n, f0_dt, in
     for v in range(rows.shape[0]):
         if not active[v]:
             continue
-        for k in range(K.N_CTRL):
+        for k in (K.C_BETA, K.C_RATIO, K.C_VC):     # _fill_rows writes v0, mu, xi and dt
             for i in range(begin[v], n):
                 rows[v, k, i] = base[v, k]
         _fill_rows(ramp[v], ev_pos, ev_ctl, ev_tgt, ev_len, ev_first[v], ev_first[v + 1], begin[v], n,
@@ -289,15 +289,6 @@ class StringVoice:
         """Processed (bowed or still ringing)."""
         return bool(self.arr.active[self.row])
 
-    @active.setter
-    def active(self, on: bool):
-        self.arr.active[self.row] = on
-
-    @property
-    def peak(self) -> float:
-        """Largest swing of the output over a cell since the string woke."""
-        return float(self.arr.peak[self.row])
-
     @property
     def note(self):
         return self._note
@@ -360,7 +351,6 @@ class InstrumentPool:
         self.strings = [StringVoice(instrument, i, nm, pre, off, fs_internal, smooth=smooth,
                                     arrays=arrays, bus=bus_of(body))
                         for i, (nm, pre, off) in enumerate(INSTRUMENTS[instrument])]
-        self.body = self.strings[0].pre.body
 
     def reach(self, s: StringVoice) -> int:
         """Semitones above its open string that string s plays."""

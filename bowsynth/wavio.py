@@ -26,8 +26,8 @@ import numpy as np
 from .errors import BowsynthWarning, OutputFileError, ParameterError
 from .validate import clip, integer
 
-SUBTYPES = ("PCM_16", "PCM_24", "FLOAT")
 SAMPLE_BYTES = {"PCM_16": 2, "PCM_24": 3, "FLOAT": 4}
+SUBTYPES = tuple(SAMPLE_BYTES)
 WAV_MAX_DATA_BYTES = 2 ** 32 - 1 - 4096     # a RIFF chunk size is 32 bits (room for the header)
 
 

@@ -170,13 +170,12 @@ def check_midi_file(path: Path, tail: float = 0.05) -> str:
     """'ok', 'error' (a BowsynthError) or 'long' (read, too long to render here: see
     LONGEST_MUTANT_S) for bowsynth.render_midi on ``path``; anything else raises.  The tail
     is short so that a mutant stays cheap."""
-    from bowsynth.midi import plan_instruments, read_midi, render_midi
+    from bowsynth.midi import plan_instruments, read_midi, render_midi, sounding_end
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
             score = read_midi(path)
-            held = any(d.get("unterminated") for d in plan_instruments(score, None)[1].values())
-            if max(score.last_note_sample, score.end_sample if held else 0) > LONGEST_MUTANT_S * score.fs:
+            if sounding_end(score, plan_instruments(score, None)[1]) > LONGEST_MUTANT_S * score.fs:
                 return "long"
             r = render_midi(path, tail=tail)
         except BowsynthError:
