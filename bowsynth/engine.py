@@ -72,6 +72,17 @@ def friction_spec(spec: Any) -> tuple[int, float, float]:
     return LAWS[law.law], float(law.ratio), float(law.vc)
 
 
+NO_CELL = -(1 << 60)      # cidx: no cached cell reconstruction
+
+
+def _exact_rest(xi):
+    """The integer state of an exact voice at rest (xi zeroed before): no contact, no
+    filtered cells, loss fits at once (no budget: a VoiceBank sets its own)."""
+    xi[K.XI_BRANCH] = K.BRANCH_FREE
+    xi[K.XI_KB:K.XI_KO + 1] = -1
+    xi[K.XI_GRANT] = -1
+
+
 @dataclass
 class Result:
     """What ``simulate`` returns.
@@ -148,22 +159,20 @@ class Voice:
             self.taps = np.zeros((K.T_ROWS, 2 * self.mmax + 1))
             self.xf = np.zeros(K.XF_LEN)
             self.xi = np.zeros(K.XI_LEN, dtype=np.int64)
-            self.xi[K.XI_BRANCH] = K.BRANCH_FREE
-            self.xi[K.XI_KB:K.XI_KO + 1] = -1
-            self.xi[K.XI_GRANT] = -1                       # refit at once (no budget)
+            _exact_rest(self.xi)
             # the fit table (VoiceBank): none for a lone voice
             self.ftab = np.zeros((0, K.T_ROWS, self.taps.shape[1]))
             self.fkey = np.zeros((0, 3))
             self.fint = np.zeros((0, K.N_FIT_INT), dtype=np.int64)
             self.cells = np.zeros((6, 10))                 # cached cell reconstructions
             self.work = np.zeros(K.W_SHAPE)                # scratch (loss fit, breakpoints)
-            self.cidx = np.full(3, -(1 << 60), dtype=np.int64)
+            self.cidx = np.full(3, NO_CELL, dtype=np.int64)
         else:
             self.substeps = integer(substeps, "substeps", 1, 64)
             self.y = np.zeros(3)
             self.xf = np.zeros(K.RF_LEN)
             self.xi = np.zeros(K.RI_LEN, dtype=np.int64)
-            self.xi[K.RI_BRANCH] = K.BRANCH_FREE
+            self.xi[K.RI_BRANCH] = K.BRANCH_FREE          # the rest state (VoiceBank.reset too)
             self.cf = np.zeros(K.CF_LEN)
             if harmonics is None:
                 harmonics = max(0, int(min(1025.0, 0.9 / self.dt)) - 1)
@@ -539,12 +548,11 @@ class VoiceBank:
             return
         for k in ("buf", "taps", "xf", "cells", "work"):
             getattr(self, k)[r] = 0.0
-        self.cidx[r] = -(1 << 60)
+        self.cidx[r] = NO_CELL
         xi = self.xi[r]
         keep = xi[K.XI_FNEXT], xi[K.XI_FFIX]
         xi[:] = 0
-        xi[K.XI_BRANCH] = K.BRANCH_FREE
-        xi[K.XI_KB:K.XI_KO + 1] = -1
+        _exact_rest(xi)
         xi[K.XI_GRANT] = -1 if self.refits < 0 else 0
         xi[K.XI_FNEXT], xi[K.XI_FFIX] = keep
 

@@ -261,7 +261,8 @@ def write_helmholtz_exact(voice, mu, v0, xi, friction):
     d = mu * math.acos(voice.params.beta) / (math.pi * om)
     voice.xf[K.XF_LAM] = min(1.0, F / (2.0 * d)) if d > 0 else 0.0   # stick: lambda = w / d, w = F / 2
     voice.xf[K.XF_T] = 0.0
-    voice.cidx[:] = -(1 << 60)
+    from .engine import NO_CELL
+    voice.cidx[:] = NO_CELL
 
 
 class _Run:
