@@ -52,9 +52,11 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 
 # exact model: integer state slots
 (XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOXB, XI_NBOXN,
- XI_REACHB, XI_REACHN, XI_WORK, XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX, XI_LEN) = range(19)
+ XI_REACHB, XI_REACHN, XI_WORK, XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX,
+ XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL, XI_LEN) = range(23)
 # (XI_WORK: operations spent in the loss fits (passivity grids, least squares), summed; see exact_tension)
 # (XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX: the fit table and the refit budget, see loss_update)
+# (XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL: the band-limited bridge output, see bridge_output)
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
 # (XF_C: wave speed sqrt(T) of the Kirchhoff-Carrier string; XF_PB, XF_PN, XF_PO: its read positions)
@@ -81,6 +83,77 @@ A_TINY = 1e-15     # samples: a loss kernel narrower than this is the identity (
 REFIT_UNIT = float(1 << 20)
 REFIT_DEBT_MAX = 256.0
 REFIT_DEBT_DECAY = 1.0 / 256
+
+# the bridge-force output (``bridge`` of exact_process): none, the point value of the
+# reconstruction, or band-limited (BLEP/BLAMP at every jump and kink, see bridge_output)
+BRIDGE_OFF, BRIDGE_POINT, BRIDGE_BLEP = 0, 1, 2
+BLEP_W = 8           # samples: half-width of the band-limiting kernel (the output's least lag)
+BLEP_FC = 0.42       # cycles per sample: its cutoff (the -6 dB point)
+BLEP_KAISER = 6.0    # its Kaiser window's beta
+BLEP_P = 64          # table nodes per sample (cubic Hermite between them, error < 2e-9)
+BLEP_RING = 128      # cells of the rings (a power of two above lag + W + 4)
+BLEP_MAX_LAG = 64    # samples: the longest lag the rings serve
+# rows of an exact voice's ``cells``: 0-5 the cached reconstructions of the two lines and the
+# bridge line's frontier, 6-7 the bridge line at the lagged output point, 8 scratch, then the
+# rings: columns 0-2 the sub-cell jumps (position, jump, kink) in order, columns 4-6 the jump,
+# kink and bend at each cell's left boundary (row CELL_RING + cell % BLEP_RING)
+CELL_RING = 9
+CELL_ROWS = CELL_RING + BLEP_RING
+N_CIDX = 4
+
+
+def _blep_tables():
+    """Nodes of the band-limited step H(u) = int_{-W}^u h (h: a Kaiser-windowed sinc with
+    cutoff BLEP_FC, unit area, support |u| < BLEP_W samples), of h = H', of the
+    band-limited ramp Q(u) = int_{-W}^u H, and of the band-limited half parabola's residual
+    int_{-W}^u Q - u_+^2 / 2 (made 0 at u = W) and its derivative, BLEP_P per sample.  The
+    integrals are Simpson's rule on a grid 16x finer (error ~1e-13)."""
+    import numpy as np
+
+    def kernel(u):
+        w = np.i0(BLEP_KAISER * np.sqrt(np.maximum(0.0, 1.0 - (u / BLEP_W) ** 2)))
+        return 2.0 * BLEP_FC * np.sinc(2.0 * BLEP_FC * u) * w / np.i0(BLEP_KAISER)
+
+    def cumulative_simpson(y, du):           # on every other node
+        return np.concatenate(([0.0], np.cumsum(du / 3.0 * (y[0:-2:2] + 4.0 * y[1:-1:2] + y[2::2]))))
+
+    fine = 16
+    n = 2 * BLEP_W * BLEP_P * fine
+    u = np.linspace(-BLEP_W, BLEP_W, n + 1)
+    h = kernel(u)
+    H = cumulative_simpson(h, u[1] - u[0])            # at u[::2]
+    h = h / H[-1]
+    H = H / H[-1]
+    H = 0.5 * (H + 1.0 - H[::-1])                      # exactly antisymmetric about 1/2
+    Q = cumulative_simpson(H, 2.0 * (u[1] - u[0]))     # at u[::4]; Q(W) = W by the symmetry
+    S = cumulative_simpson(Q, 4.0 * (u[1] - u[0]))     # at u[::8]
+    k = slice(None, None, fine)
+    up = np.maximum(u[k], 0.0)
+    H, h, Q, S = H[::fine // 2], h[k], Q[::fine // 4], S[::fine // 8]
+    c = S[-1] - 0.5 * BLEP_W ** 2          # the kernel's second moment / 2 (~0: flat passband)
+    # rows: H, h (the step), Q, H (the ramp), the half parabola's residual and its derivative
+    return np.stack((H, h, Q, S - 0.5 * up ** 2 - c * H, Q - up - c * h))
+
+
+BLEP_TAB = _blep_tables()
+
+
+def _blep_taps():
+    """BLEP_TAB rearranged per tap: [row, q, j] at u = q / BLEP_P + W - 1 - j (q = 0..P,
+    j = 0..2W-1), the sharp step, ramp and half parabola subtracted (taps j < W lie at
+    u >= 0, the others at u <= 0: one-sided at u = 0).  Rows: the step's residual and its
+    derivative, the ramp's, the half parabola's."""
+    import numpy as np
+    q = np.arange(BLEP_P + 1)[:, None]
+    j = np.arange(2 * BLEP_W)[None, :]
+    k = q + (2 * BLEP_W - 1 - j) * BLEP_P
+    u = q / BLEP_P + BLEP_W - 1 - j
+    step = (j < BLEP_W).astype(float)
+    H, h, Q, S, dS = (BLEP_TAB[r][k] for r in range(5))
+    return np.stack((H - step, h, Q - u * step, H - step, S, dS))
+
+
+BLEP_TAPS = _blep_taps()
 
 GAUSS3_X = (0.1127016653792583, 0.5, 0.8872983346207417)
 GAUSS3_W = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778)
@@ -1381,24 +1454,205 @@ def line_at(cells, q, th, right):
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
-def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx):
-    """The wave arriving at the bridge at the point p (line 2, cells cached in cells[4:6])."""
+def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx, slot):
+    """The wave arriving at the bridge at the point p (line 2).  Two readers keep their two
+    cells' reconstructions: slot 0 (cells[4:6], cidx[2]) at the bridge, slot 1 (cells[6:8],
+    cidx[3]) at the lagged point of the band-limited output."""
     if p < -4.0:
         return 0.0
     f0 = math.floor(p)
     i = int(f0)
+    j = 4 + 2 * slot
     # the reconstruction of cell i + 1 (cached for the next step) reads cells up to i + 3
     exact_prepare(buf, taps, xi_, 2, i + 3, n, mask)
-    if cidx[2] != i:
-        if cidx[2] == i - 1:
+    if cidx[2 + slot] != i:
+        if cidx[2 + slot] == i - 1:
             for c in range(10):
-                cells[4, c] = cells[5, c]
+                cells[j, c] = cells[j + 1, c]
         else:
-            fill_cell(buf, L_YO, i, cells, 4)
-        fill_cell(buf, L_YO, i + 1, cells, 5)
-        cidx[2] = i
-    return cell_value(cells[4, 0], cells[4, 1], cells[4, 2], cells[4, 3], cells[4, 4], cells[4, 5],
-                      cells[4, 6], p - f0)
+            fill_cell(buf, L_YO, i, cells, j)
+        fill_cell(buf, L_YO, i + 1, cells, j + 1)
+        cidx[2 + slot] = i
+    return cell_value(cells[j, 0], cells[j, 1], cells[j, 2], cells[j, 3], cells[j, 4], cells[j, 5],
+                      cells[j, 6], p - f0)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def blep_hermite(row, drow, u):
+    """BLEP_TAB[row] at u (|u| < BLEP_W samples) by cubic Hermite interpolation, the
+    derivative from BLEP_TAB[drow]."""
+    x = (u + BLEP_W) * BLEP_P
+    k = min(int(x), 2 * BLEP_W * BLEP_P - 1)
+    s = x - k
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * BLEP_TAB[row, k] + (3.0 * s2 - 2.0 * s3) * BLEP_TAB[row, k + 1]
+            + ((s3 - 2.0 * s2 + s) * BLEP_TAB[drow, k] + (s3 - s2) * BLEP_TAB[drow, k + 1]) / BLEP_P)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def blep_record(cells, xi_, pos, jump, kink):
+    """Append a sub-cell jump of the bridge line (position, jumps of the value and of the
+    slope per sample) to the voice's ring of them."""
+    t = xi_[XI_JTAIL]
+    r = CELL_RING + (t & (BLEP_RING - 1))
+    cells[r, 0] = pos
+    cells[r, 1] = jump
+    cells[r, 2] = kink
+    xi_[XI_JTAIL] = t + 1
+    if t + 1 - xi_[XI_JHEAD] > BLEP_RING:
+        xi_[XI_JHEAD] = t + 1 - BLEP_RING
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def cell_ends(cells, j):
+    """(value, slope) at the left end and at the right end of the cell reconstruction
+    cells[j] (see recon_cell), and its second derivative."""
+    if cells[j, 0] == 0:
+        return (cells[j, 1], cells[j, 2] + cells[j, 3], cells[j, 1] + cells[j, 2],
+                cells[j, 2] - cells[j, 3], -2.0 * cells[j, 3])
+    return cells[j, 1], cells[j, 2], cells[j, 4] + cells[j, 5], cells[j, 5], 0.0
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def frontier_row(buf, cells, cidx, c, mask):
+    """Row of cells holding the reconstruction of bridge-line cell c (the bridge reader's
+    two cells, else the scratch row 8 refilled)."""
+    if c == cidx[2]:
+        return 4
+    if c == cidx[2] + 1:
+        return 5
+    fill_cell(buf, L_YO, c, cells, 8)
+    return 8
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def blep_skip(cells, xi_, c0):
+    """Zero the boundary entries of the cells a jump of the reader skips (before c0)."""
+    for c in range(max(xi_[XI_FRONT] + 1, c0 - BLEP_RING), c0):
+        r = CELL_RING + (c & (BLEP_RING - 1))
+        cells[r, 4] = 0.0
+        cells[r, 5] = 0.0
+        cells[r, 6] = 0.0
+
+
+@njit(cache=CACHE, _nrt=False)
+def blep_scan(buf, cells, cidx, xi_, mask):
+    """Record every discontinuity of the bridge line's reconstruction (a jump or kink at a
+    cell boundary, the sub-cell jump of a Harten cell) up to the bridge reader's frontier
+    cell cidx[2] + 1 that is not recorded yet, oldest first."""
+    top = cidx[2] + 1
+    c0 = max(xi_[XI_FRONT] + 1, top - (xi_[XI_LAG] + BLEP_W + 2))
+    if c0 > top:
+        return
+    blep_skip(cells, xi_, c0)
+    j = frontier_row(buf, cells, cidx, c0 - 1, mask)
+    _, _, vr, sr, cr = cell_ends(cells, j)
+    for c in range(c0, top + 1):
+        j = frontier_row(buf, cells, cidx, c, mask)
+        vl, sl, v1, s1, c1 = cell_ends(cells, j)
+        r = CELL_RING + (c & (BLEP_RING - 1))
+        cells[r, 4] = vl - vr
+        cells[r, 5] = sl - sr
+        cells[r, 6] = c1 - cr
+        if cells[j, 0] == 1:
+            th = cells[j, 6]
+            blep_record(cells, xi_, c + th, cells[j, 4] - cells[j, 1] + (cells[j, 5] - cells[j, 2]) * th,
+                        cells[j, 5] - cells[j, 2])
+        vr = v1
+        sr = s1
+        cr = c1
+    xi_[XI_FRONT] = top
+
+
+@njit(cache=CACHE, _nrt=False)
+def blep_scan_constant(buf, xi_, top, mask, cells):
+    """blep_scan for the constant reconstruction (lossless, on the grid): a jump at every
+    cell boundary, up to cell ``top``."""
+    c0 = max(xi_[XI_FRONT] + 1, top - (xi_[XI_LAG] + BLEP_W + 2))
+    blep_skip(cells, xi_, c0)
+    for c in range(c0, top + 1):
+        a = buf[L_YO, c & mask] if c >= 0 else 0.0
+        b = buf[L_YO, (c - 1) & mask] if c >= 1 else 0.0
+        r = CELL_RING + (c & (BLEP_RING - 1))
+        cells[r, 4] = a - b
+        cells[r, 5] = 0.0
+        cells[r, 6] = 0.0
+    xi_[XI_FRONT] = max(xi_[XI_FRONT], top)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def blep_sum(cells, xi_, x):
+    """The band-limiting corrections at the point x: for every discontinuity of the bridge
+    line within BLEP_W of x, its jump x (H - step) + kink x (Q - ramp) + bend x (the half
+    parabola's residual), H and Q the band-limited step and ramp (BLEP_TAB).  The cell
+    boundaries lie at integers, so their 2 W taps share one interpolation weight
+    (BLEP_TAPS); the sub-cell jumps are interpolated one by one and older ones leave
+    their ring."""
+    f0 = math.floor(x)
+    t = (x - f0) * BLEP_P
+    q = min(int(t), BLEP_P - 1)
+    s = t - q
+    s2 = s * s
+    s3 = s2 * s
+    w0 = 2.0 * s3 - 3.0 * s2 + 1.0
+    w1 = 3.0 * s2 - 2.0 * s3
+    d0 = (s3 - 2.0 * s2 + s) / BLEP_P
+    d1 = (s3 - s2) / BLEP_P
+    front = xi_[XI_FRONT]
+    cb = int(f0) - BLEP_W + 1
+    acc = 0.0
+    for j in range(2 * BLEP_W):
+        c = cb + j
+        if front - BLEP_RING < c <= front:
+            r = CELL_RING + (c & (BLEP_RING - 1))
+            acc += (cells[r, 4] * (w0 * BLEP_TAPS[0, q, j] + w1 * BLEP_TAPS[0, q + 1, j]
+                                   + d0 * BLEP_TAPS[1, q, j] + d1 * BLEP_TAPS[1, q + 1, j])
+                    + cells[r, 5] * (w0 * BLEP_TAPS[2, q, j] + w1 * BLEP_TAPS[2, q + 1, j]
+                                     + d0 * BLEP_TAPS[3, q, j] + d1 * BLEP_TAPS[3, q + 1, j])
+                    + cells[r, 6] * (w0 * BLEP_TAPS[4, q, j] + w1 * BLEP_TAPS[4, q + 1, j]
+                                     + d0 * BLEP_TAPS[5, q, j] + d1 * BLEP_TAPS[5, q + 1, j]))
+    h = xi_[XI_JHEAD]
+    e1 = xi_[XI_JTAIL]
+    while h < e1 and cells[CELL_RING + (h & (BLEP_RING - 1)), 0] <= x - BLEP_W:
+        h += 1
+    xi_[XI_JHEAD] = h
+    for e in range(h, e1):
+        r = CELL_RING + (e & (BLEP_RING - 1))
+        u = x - cells[r, 0]
+        if u <= -BLEP_W:
+            break
+        if u >= 0.0:
+            acc += cells[r, 1] * (blep_hermite(0, 1, u) - 1.0) + cells[r, 2] * (blep_hermite(2, 0, u) - u)
+        else:
+            acc += cells[r, 1] * blep_hermite(0, 1, u) + cells[r, 2] * blep_hermite(2, 0, u)
+    return acc
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def bridge_output(mode, buf, taps, xi_, p, n, mask, cells, cidx, const):
+    """The wave arriving at the bridge for the output: its point value at p (BRIDGE_POINT),
+    or (BRIDGE_BLEP) band-limited at the lagged point p - lag, lag >= BLEP_W samples: the
+    reconstruction's point value there plus, for every jump and kink of it within BLEP_W, the
+    difference between the band-limited and the sharp step (ramp) at its sub-sample
+    position.  The discontinuities are recorded as the bridge reader's frontier reaches
+    them (blep_scan), so each cell is reconstructed once for them."""
+    if const:
+        v = exact_value(buf, taps, xi_, 2, p, n, mask)
+    else:
+        v = bridge_value(buf, taps, xi_, p, n, mask, cells, cidx, 0)
+    if mode != BRIDGE_BLEP:
+        return v
+    x = p - xi_[XI_LAG]
+    if const:
+        blep_scan_constant(buf, xi_, int(round(p)), mask, cells)
+        k = int(round(x))
+        f = buf[L_YO, k & mask] if k >= 0 else 0.0
+    else:
+        if p >= -4.0:
+            blep_scan(buf, cells, cidx, xi_, mask)
+        f = bridge_value(buf, taps, xi_, x, n, mask, cells, cidx, 1)
+    return f + blep_sum(cells, xi_, x)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1621,8 +1875,9 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
     the friction integrated piecewise (3-point Gauss, exact in stick) and
     the outgoing cells receive the exact step means.
 
-    ``bridge``: compute the bridge-force output (the wave arriving at the
-    bridge, T u_x(0) = 2 c x its velocity) or leave it 0.  ``gamma_`` > 0:
+    ``bridge``: the bridge-force output (the wave arriving at the bridge, T u_x(0) =
+    2 c x its velocity): BRIDGE_OFF leaves it 0, BRIDGE_POINT its point value, BRIDGE_BLEP
+    band-limited and xi_[XI_LAG] samples late (bridge_output).  ``gamma_`` > 0:
     the Kirchhoff-Carrier string (exact_tension, every step).  ``ftab, fkey, fint``:
     the voice's fit table (loss_update; zero entries: none).
 
@@ -1719,9 +1974,9 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                     xf[XF_LAM] = fr_lambda(w_end, d, law, r, vc, hs, br)
                     out[0, s] = v0 - w_first + d * lam_first
                     out[1, s] = lam_first
-                    if bridge:
-                        out[2, s] = 2.0 * cfac * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask,
-                                                              cells, cidx)
+                    if bridge != BRIDGE_OFF:
+                        out[2, s] = 2.0 * cfac * bridge_output(bridge, buf, taps, xi_, n - xf[XF_DO], n,
+                                                               mask, cells, cidx, False)
                     end_step(buf, xf, xi_, n, mask, -mn + d * lam_int, -mb + d * lam_int, t0 + dts)
                     continue
         bps[nbp] = 1.0
@@ -1825,11 +2080,9 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
         xi_[XI_BRANCH] = br
         out[0, s] = v0 - w_first + d * lam_first
         out[1, s] = lam_first
-        if bridge:
-            if const:
-                out[2, s] = 2.0 * exact_value(buf, taps, xi_, 2, n - xf[XF_DO], n, mask)
-            else:
-                out[2, s] = 2.0 * cfac * bridge_value(buf, taps, xi_, n - xf[XF_DO], n, mask, cells, cidx)
+        if bridge != BRIDGE_OFF:
+            out[2, s] = 2.0 * cfac * bridge_output(bridge, buf, taps, xi_, n - xf[XF_DO], n, mask,
+                                                   cells, cidx, const)
         end_step(buf, xf, xi_, n, mask, -mn + d * lam_int, -mb + d * lam_int, t0 + dts)
     return ne
 

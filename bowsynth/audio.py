@@ -168,7 +168,7 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
                 attack: float | None = None, release: float | None = None,
                 smooth: float = 0.005, keep_events: bool = False,
                 progress: Callable[[float], None] | None = None,
-                antialias: bool = True, spool=None) -> Rendered:
+                antialias: bool = True, bandlimit: bool | None = None, spool=None) -> Rendered:
     """Render a bowed note; see :func:`render` for the parameters.
 
     ``spool`` (a :class:`bowsynth.wavio.Spool`): write the raw samples there
@@ -176,7 +176,10 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     constant memory; :func:`bowsynth.wavio.write_wav` then takes the spool).
 
     ``keep_events`` returns the engine's switch records too; ``antialias=False``
-    decimates by dropping samples (no filter; for measuring aliasing only).
+    decimates by dropping samples (no filter) and leaves the engine's output as it is
+    (for measuring aliasing only).  ``bandlimit``: the exact model's band-limited bridge
+    force (None: on with ``antialias`` for ``output="bridge_force"``; False: the point
+    values, anti-aliased by oversampling alone, as before it existed).
     """
     from . import __version__          # here, not at import: __init__ may import this module
     t_start = time.perf_counter()
@@ -204,10 +207,15 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     cs_probe = ControlSet(curves, pre, fs)
     bounds = cs_probe.check(duration)
     need = needed_oversampling(pre, bounds, fs, model)
+    # exact: the bridge force is band-limited in the engine (BLEP/BLAMP at the sub-sample
+    # jumps and kinks), so it needs no oversampling for anti-aliasing; the other signals do
+    can_bandlimit = antialias and model == "exact" and output == "bridge_force"
+    bandlimit = can_bandlimit if bandlimit is None else bool(bandlimit) and can_bandlimit
     if oversample is None:
         # rom: 1 (the paper's research model is smooth between its located events, and
-        # slow: ~15-50 us/sample today); exact: at least DEFAULT_OVERSAMPLE
-        os_f = max(antialias_oversampling(pre, bounds, fs) if model == "exact" else 1, need)
+        # slow: ~15-50 us/sample today)
+        alias = antialias_oversampling(pre, bounds, fs) if model == "exact" and not bandlimit else 1
+        os_f = max(alias, need)
     else:
         oversample = integer(oversample, "oversample", 1, MAX_OVERSAMPLE)
         if oversample < need:
@@ -222,7 +230,8 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     f_lo = pre.f0_hz * 2.0 ** (cents_lo / 1200.0)
     om = math.sqrt(1.0 - params["beta"] ** 2)
     dt0 = 2.0 * pre.f0_hz / fs_int
-    voice = Voice(model, params, dt=dt0, max_delay=2.0 / (om * 2.0 * f_lo / fs_int) + 8.0)
+    voice = Voice(model, params, dt=dt0, max_delay=2.0 / (om * 2.0 * f_lo / fs_int) + 8.0,
+                  bandlimit=bandlimit)
     ctl = ControlSet(curves, pre, fs_int, smooth_s=smooth)
     dec = Decimator(os_f, None if antialias else np.r_[np.zeros(os_f - 1), 1.0, np.zeros(os_f - 1)])
     hp = SosChain(butter2_highpass(highpass, fs)) if highpass > 0 else None
@@ -257,7 +266,7 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
         "bowsynth_version": __version__,
         "preset": pre.name, "preset_file": pre.path, "description": pre.description,
         "kind": pre.kind, "paper": pre.paper,
-        "model": model, "fs": fs, "oversample": os_f, "fs_internal": fs_int,
+        "model": model, "fs": fs, "oversample": os_f, "fs_internal": fs_int, "bandlimited": bandlimit,
         "duration_s": duration, "samples": n_out, "output": output,
         "output_unit": ("m/s" if output == "contact_velocity" else "N")
         if pre.kind == "instrument" else "dimensionless",

@@ -77,7 +77,9 @@ class NoteSource:
     ``output`` picks the signal (``bridge_force``, ``contact_velocity`` or
     ``friction``, the last times the mu row), ``scale`` converts it to
     physical units.  Counts the engine's events and releases and the time
-    spent in the engine; keeps the events when ``keep_events``.
+    spent in the engine; keeps the events when ``keep_events``.  A band-limited
+    bridge force (the voice's ``latency`` > 0) is aligned: the first block runs
+    ``latency`` samples further and drops as many from its start.
     """
 
     channels = 1
@@ -90,13 +92,16 @@ class NoteSource:
         self.n_slips = 0
         self.t_engine = 0.0
         self.events = []
+        self.lag = getattr(voice, "latency", 0) if output == "bridge_force" else 0
 
     def block(self, n: int) -> np.ndarray:
+        skip = self.lag if self.pos == 0 else 0
+        n += skip
         rows = self.ctl.block(self.pos, n, self.voice.constant_controls(n))
         t0 = time.perf_counter()
         sig, ev = self.voice.process(n, rows)
         self.t_engine += time.perf_counter() - t0
-        x = sig[_SIG_ROW[self.output]] * self.scale
+        x = sig[_SIG_ROW[self.output]][skip:] * self.scale
         if self.output == "friction":
             x = x * rows[CONTROL_ROWS["mu"]]
         self.n_events += ev.size

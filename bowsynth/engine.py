@@ -75,12 +75,33 @@ def friction_spec(spec: Any) -> tuple[int, float, float]:
 NO_CELL = -(1 << 60)      # cidx: no cached cell reconstruction
 
 
-def _exact_rest(xi):
+def _exact_rest(xi, lag: int):
     """The integer state of an exact voice at rest (xi zeroed before): no contact, no
-    filtered cells, loss fits at once (no budget: a VoiceBank sets its own)."""
+    filtered cells, loss fits at once (no budget: a VoiceBank sets its own), no
+    discontinuity of the bridge line recorded, the band-limited output ``lag`` samples late."""
     xi[K.XI_BRANCH] = K.BRANCH_FREE
     xi[K.XI_KB:K.XI_KO + 1] = -1
     xi[K.XI_GRANT] = -1
+    xi[K.XI_LAG] = lag
+    xi[K.XI_FRONT] = NO_CELL
+
+
+def _bridge_mode(bridge_output: bool, bandlimit: bool) -> int:
+    if not bridge_output:
+        return K.BRIDGE_OFF
+    return K.BRIDGE_BLEP if bandlimit else K.BRIDGE_POINT
+
+
+def _latency(bandlimit, latency) -> int:
+    """The lag of a band-limited bridge output in samples (0 without)."""
+    if not bandlimit:
+        if latency not in (None, 0):
+            raise ParameterError("latency is the lag of the band-limited bridge output: "
+                                 "it needs bandlimit=True")
+        return 0
+    if latency is None:
+        return K.BLEP_W
+    return integer(latency, "latency", K.BLEP_W, K.BLEP_MAX_LAG, what="samples")
 
 
 @dataclass
@@ -130,10 +151,19 @@ class Voice:
         0.9 x Nyquist, at most 1024; 0: the manifold's bridge force only, nearly a sinusoid).
     bridge_output : bool
         ``exact``: compute the bridge force (False leaves it 0 and saves a read per sample).
+    bandlimit : bool
+        ``exact``: band-limit the bridge force (every jump and kink of the arriving wave
+        corrected at its sub-sample position, BLEP/BLAMP with a Kaiser-windowed sinc of cutoff
+        0.45 x the sample rate): anti-aliased at the engine's own rate, ``latency`` samples
+        late (the other rows are not delayed).  False: the point value (aliased).
+    latency : int, optional
+        The lag of the band-limited bridge force, ``BLEP_W`` (12) .. ``BLEP_MAX_LAG`` (64)
+        samples (default 12).  :attr:`latency` holds it (0 without ``bandlimit``).
     """
 
     def __init__(self, model: str, params, *, dt: float, max_delay: float | None = None,
-                 substeps: int = 2, harmonics: int | None = None, bridge_output: bool = True):
+                 substeps: int = 2, harmonics: int | None = None, bridge_output: bool = True,
+                 bandlimit: bool = False, latency: int | None = None):
         if not isinstance(model, str) or model not in MODELS:
             raise ParameterError(f"model = {quote(model)}; valid: {', '.join(MODELS)}")
         self.model = model
@@ -141,6 +171,10 @@ class Voice:
         self.law, self.ratio, self.vc = friction_spec(self.params.friction)
         self.dt = number(dt, "dt", 0.0, 0.5, True, False, what="dimensionless step 2 f0/fs")
         self.bridge_output = bool(bridge_output)
+        self.bandlimit = bool(bandlimit) and model == "exact" and self.bridge_output
+        #: samples by which the bridge-force row lags the others (band-limited output only)
+        self.latency = _latency(self.bandlimit, latency)
+        self.bridge_mode = _bridge_mode(self.bridge_output, self.bandlimit)
         p = self.params
         if model == "exact":
             om = math.sqrt(1.0 - p.beta ** 2)
@@ -159,14 +193,14 @@ class Voice:
             self.taps = np.zeros((K.T_ROWS, 2 * self.mmax + 1))
             self.xf = np.zeros(K.XF_LEN)
             self.xi = np.zeros(K.XI_LEN, dtype=np.int64)
-            _exact_rest(self.xi)
+            _exact_rest(self.xi, self.latency)
             # the fit table (VoiceBank): none for a lone voice
             self.ftab = np.zeros((0, K.T_ROWS, self.taps.shape[1]))
             self.fkey = np.zeros((0, 3))
             self.fint = np.zeros((0, K.N_FIT_INT), dtype=np.int64)
-            self.cells = np.zeros((6, 10))                 # cached cell reconstructions
+            self.cells = np.zeros((K.CELL_ROWS, 10))       # cached cell reconstructions, BLEP ring
             self.work = np.zeros(K.W_SHAPE)                # scratch (loss fit, breakpoints)
-            self.cidx = np.full(3, NO_CELL, dtype=np.int64)
+            self.cidx = np.full(K.N_CIDX, NO_CELL, dtype=np.int64)
         else:
             self.substeps = integer(substeps, "substeps", 1, 64)
             self.y = np.zeros(3)
@@ -263,7 +297,7 @@ class Voice:
         if self.model == "exact":
             ne = K.exact_process(ctrl, 0, n, self.law, self.buf, self.taps, self.xf, self.xi,
                                  self.cells, self.cidx, self.work, out, ev_t, ev_k, ev_lb, ev_la, 0,
-                                 self.mmax, self.bridge_output, self.params.Gamma, self.ftab, self.fkey,
+                                 self.mmax, self.bridge_mode, self.params.Gamma, self.ftab, self.fkey,
                                  self.fint)
         else:
             ne = K.rom_process(ctrl, n, self.law, self.params.Gamma, self.params.eps, self.substeps,
@@ -397,6 +431,8 @@ class VoiceBank:
         ``exact``: longest delay (samples) each voice must hold (as in :class:`Voice`).
     bridge_output : bool
         ``exact``: compute the bridge force (the rom always does).
+    bandlimit, latency : as in :class:`Voice` (every exact voice; a rom voice's output is
+        smooth and has no lag: ``latency`` holds each voice's).
     substeps, harmonics : int or sequence
         ``rom``: per voice, as in :class:`Voice`.
     fit_slots, prefit, prefit_keys, refits, window : the fit table and the refit budget.
@@ -406,7 +442,8 @@ class VoiceBank:
     """
 
     def __init__(self, params, *, dt, model="exact", max_delay: float | None = None,
-                 bridge_output: bool = True, substeps=2, harmonics=None, fit_slots: int = 8,
+                 bridge_output: bool = True, bandlimit: bool = False, latency: int | None = None,
+                 substeps=2, harmonics=None, fit_slots: int = 8,
                  prefit=PREFIT_CENTS, prefit_keys=None, refits: int | None = 2, window: int = 256,
                  ring: int = 0):
         try:
@@ -426,7 +463,8 @@ class VoiceBank:
         fit_slots = integer(fit_slots, "fit_slots", 0, 4096)
         self.window = integer(window, "window", 1, MAX_BLOCK)
         self.refits = -1 if refits is None else integer(refits, "refits", 0, 1 << 20)
-        voices = [Voice(m, p, dt=d, max_delay=md, substeps=sb, harmonics=h, bridge_output=bridge_output)
+        voices = [Voice(m, p, dt=d, max_delay=md, substeps=sb, harmonics=h, bridge_output=bridge_output,
+                        bandlimit=bandlimit and m == "exact", latency=latency if m == "exact" else None)
                   for m, p, d, md, sb, h in zip(models, params, dts, mds, subs, harms)]
         xs = [i for i, v in enumerate(voices) if v.model == "exact"]
         rs = [i for i, v in enumerate(voices) if v.model == "rom"]
@@ -441,7 +479,10 @@ class VoiceBank:
         self.rv = np.array(rs, dtype=np.int64)
         self._init_exact([voices[i] for i in xs], [pks[i] for i in xs], prefit, fit_slots, ring)
         self._init_rom([voices[i] for i in rs])
-        self._config = dict(bridge_output=bridge_output, fit_slots=fit_slots, prefit=prefit,
+        #: samples by which each voice's bridge-force row lags its other rows
+        self.latency = np.array([v.latency for v in voices], dtype=np.int64)
+        self._config = dict(bridge_output=bridge_output, bandlimit=bandlimit, latency=latency,
+                            fit_slots=fit_slots, prefit=prefit,
                             refits=refits, window=window)
         self.voices = voices
         self.law = np.array([v.law for v in voices], dtype=np.int64)
@@ -473,9 +514,9 @@ class VoiceBank:
         self.taps = np.zeros((nx, K.T_ROWS, cols))
         self.xf = np.zeros((nx, K.XF_LEN))
         self.xi = np.zeros((nx, K.XI_LEN), dtype=np.int64)
-        self.cells = np.zeros((nx, 6, 10))
+        self.cells = np.zeros((nx, K.CELL_ROWS, 10))
         self.work = np.zeros((nx,) + K.W_SHAPE)
-        self.cidx = np.zeros((nx, 3), dtype=np.int64)
+        self.cidx = np.zeros((nx, K.N_CIDX), dtype=np.int64)
         self.ftab = np.zeros((nx, slots, K.T_ROWS, cols))
         self.fkey = np.zeros((nx, slots, 3))
         self.fint = np.zeros((nx, slots, K.N_FIT_INT), dtype=np.int64)
@@ -492,7 +533,7 @@ class VoiceBank:
             for k in ("xf", "xi", "cells", "work", "cidx"):
                 getattr(self, k)[i] = getattr(v, k)
         self.mmax = np.array([v.mmax for v in voices], dtype=np.int64)
-        self.bridge = np.array([v.bridge_output for v in voices], dtype=np.bool_)
+        self.bridge = np.array([v.bridge_mode for v in voices], dtype=np.int64)
         self.gamma = np.array([v.params.Gamma for v in voices], dtype=float)
 
     def _init_rom(self, voices):
@@ -551,8 +592,9 @@ class VoiceBank:
         self.cidx[r] = NO_CELL
         xi = self.xi[r]
         keep = xi[K.XI_FNEXT], xi[K.XI_FFIX]
+        lag = xi[K.XI_LAG]
         xi[:] = 0
-        _exact_rest(xi)
+        _exact_rest(xi, lag)
         xi[K.XI_GRANT] = -1 if self.refits < 0 else 0
         xi[K.XI_FNEXT], xi[K.XI_FFIX] = keep
 
@@ -561,7 +603,7 @@ class VoiceBank:
     _ROM_ARRAYS = tuple(_ROM_VIEWS.values())
     _ROWS = ("mmax", "bridge", "gamma")
     _ROM_ROWS = ("rom_gamma", "rom_eps", "rom_nsub")
-    _PER_VOICE = ("law", "ne", "longest", "_lo", "_hi", "_begin0")
+    _PER_VOICE = ("law", "ne", "longest", "latency", "_lo", "_hi", "_begin0")
 
     def extend(self, params, *, dt, model="exact", max_delay=None, prefit_keys=None, substeps=2,
                harmonics=None) -> range:

@@ -243,12 +243,13 @@ def plan_instruments(score: Score, preset: str | None = None) -> tuple[dict, dic
     return plan, info, notices
 
 
-def performance_oversampling(plan: dict, info: dict, fs: int) -> int:
-    """One factor for the whole performance, from its highest note (audio.antialias_oversampling's
-    rule, fs os >= 200 f_hi) and the shortest delay line of any string (audio.needed_oversampling)."""
+def performance_oversampling(plan: dict, info: dict, fs: int, bandlimit: bool = True) -> int:
+    """One factor for the whole performance: what the shortest delay line of any string needs
+    (audio.needed_oversampling), and without ``bandlimit`` (the engine's band-limited bridge
+    forces) at least audio.antialias_oversampling's rule from the highest note (2, fs os >= 200 f_hi)."""
     from .audio import ALIAS_RATIO, DEFAULT_OVERSAMPLE, MAX_OVERSAMPLE, needed_oversampling
     from .stream import POSITION_RANGE, VIBRATO_DEPTH_MAX
-    os_f = DEFAULT_OVERSAMPLE
+    os_f = 1 if bandlimit else DEFAULT_OVERSAMPLE
     for ch, ins in plan.items():
         d = info[ch]
         bend = d["bend_range"] if d["bend"] else 0.0
@@ -257,7 +258,8 @@ def performance_oversampling(plan: dict, info: dict, fs: int) -> int:
         while kmax < _open_keys(ins)[0]:
             kmax += 12
         f_hi = 440.0 * 2.0 ** ((kmax + bend + vib / 100.0 - 69) / 12.0)
-        os_f = max(os_f, math.ceil(ALIAS_RATIO * f_hi / fs - 1e-9))
+        if not bandlimit:
+            os_f = max(os_f, math.ceil(ALIAS_RATIO * f_hi / fs - 1e-9))
         opens = _open_keys(ins)
         for i, (_, pre_name, off) in enumerate(INSTRUMENTS[ins]):
             pre = load_preset(pre_name)

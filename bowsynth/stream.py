@@ -14,7 +14,7 @@ channel from :mod:`bowsynth.voicepool`, one exact voice per string, control
 rows per sample at ``fs * os``) -> two stereo buses (violin and cello bodies)
 -> :class:`~bowsynth.dsp.FirDecimator` -> body filters -> sum -> DC high-pass.
 The FIR makes the stream ``latency`` samples late (the decimation filter's
-half length); ``render_midi`` removes it.
+half length, plus the band-limited bridge forces' lag); ``render_midi`` removes it.
 
 The bowing model (notes without bow controllers).  Key velocity k sets the
 stroke's dynamic factor d = 2^((k - 64) / 63) (k = 1: 0.5, pp; 64: 1, the
@@ -65,6 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from .driver import Driver
+from ._kernels import BLEP_W
 from .dsp import BodyFilterStream, FirDecimator, SosChain, butter2_highpass
 from .errors import InputFileError, ParameterError
 from . import _kernels as K
@@ -211,6 +212,9 @@ class Performer:
     fit_table : bool
         Loss filters from each string's fit table within a refit budget (voicepool);
         False: every refit at once, as a lone voice.
+    latency : int
+        Internal samples by which the band-limited bridge forces lag (0: their point values,
+        not band-limited; see :class:`~bowsynth.engine.Voice`'s ``bandlimit``).
 
     Every string of the performance is a voice of one :class:`~bowsynth.engine.VoiceBank`
     (created with its instrument, all with one ring length), advanced by one kernel
@@ -221,8 +225,9 @@ class Performer:
     channels = 2 * len(BUSES)
 
     def __init__(self, fs_internal: int, *, plan=None, cmap=None, default_instrument: str = "violin",
-                 notices=None, fit_table: bool = True):
+                 notices=None, fit_table: bool = True, latency: int = 0):
         self.fs = int(fs_internal)
+        self.latency = int(latency)
         self.smooth = max(1, int(round(SMOOTH_S * self.fs)))
         self.plan = dict(plan or {})
         for ch, ins in self.plan.items():
@@ -289,7 +294,8 @@ class Performer:
                         window=max(1, int(round(WINDOW_S * self.fs)))) if self.fit_table
                    else dict(fit_slots=0, prefit=(), refits=None))
             self.bank = VoiceBank(params, dt=dts, max_delay=[s.max_delay for s in ss],
-                                  prefit_keys=keys, ring=performance_ring(self.fs), **cfg)
+                                  prefit_keys=keys, ring=performance_ring(self.fs),
+                                  bandlimit=self.latency > 0, latency=self.latency or None, **cfg)
             rows = range(len(ss))
         else:
             rows = self.bank.extend(params, dt=dts, max_delay=[s.max_delay for s in ss], prefit_keys=keys)
@@ -690,7 +696,13 @@ class MidiStream:
         Output sample rate.
     oversample : int
         The engine runs at ``fs * oversample`` (``render_midi`` chooses it from
-        the highest note; live: 2 up to ~A5, see :func:`bowsynth.midi.performance_oversampling`).
+        the highest note and the bow positions: usually 1; live: 2 keeps every delay line
+        long enough up to ~A5, see :func:`bowsynth.midi.performance_oversampling`).
+    bandlimit : bool
+        Band-limit each string's bridge force in the engine (BLEP/BLAMP, ``Voice``'s
+        ``bandlimit``): anti-aliased without oversampling, ``ceil(8 / oversample)`` output
+        samples later (in :attr:`latency`).  False: the point values (aliased unless
+        oversampled).
     plan, cmap, default_instrument, fit_table : see :class:`Performer`.
     gain : float
         Linear gain on the mix (newtons of bridge force -> full scale).
@@ -702,13 +714,16 @@ class MidiStream:
 
     def __init__(self, fs: int = 48000, *, oversample: int = 2, plan=None, cmap=None,
                  default_instrument: str = "violin", gain: float = 1.0, highpass: float = 10.0,
-                 body: bool = True, notices=None, fit_table: bool = True):
+                 body: bool = True, notices=None, fit_table: bool = True, bandlimit: bool = True):
         self.fs = integer(fs, "fs", 8000, 384000, what="sample rate in Hz")
         self.os = integer(oversample, "oversample", 1, 64)
+        # the band-limited outputs lag by a whole number of output samples
+        lag = self.os * -(-BLEP_W // self.os) if bandlimit else 0
         self.performer = Performer(self.fs * self.os, plan=plan, cmap=cmap, fit_table=fit_table,
-                                   default_instrument=default_instrument, notices=notices)
+                                   default_instrument=default_instrument, notices=notices, latency=lag)
         self.decimator = FirDecimator(self.os, Performer.channels)
-        self.latency = self.decimator.latency
+        #: output samples by which the stream is late (decimation filter, band-limiting)
+        self.latency = self.decimator.latency + lag // self.os
         self.bodies = [BodyFilterStream(b, self.fs, 2) for b in BUSES] if body else None
         self.hp = SosChain(butter2_highpass(highpass, self.fs), 2) if highpass > 0 else None
         self.gain = float(gain)

@@ -116,7 +116,8 @@ def test_default_wav_format(default_wav):
     assert meta["preset"] == "default" and meta["subtype"] == "PCM_24"
     assert meta["gain_db"] == pytest.approx(-1.0 - 20 * np.log10(meta["peak_raw"]), abs=1e-9)
     assert meta["clipped_samples"] == 0 and meta["dither"] == "none"
-    assert meta["params_dimensionless"]["mu"] > 0 and meta["oversample"] >= 2
+    # the bridge force is band-limited in the engine: no oversampling (issue 11, item 3)
+    assert meta["params_dimensionless"]["mu"] > 0 and meta["oversample"] == 1 and meta["bandlimited"]
     assert list(default_wav.parent.iterdir()) == [default_wav, default_wav.parent / "default.wav.json"] \
         or sorted(p.name for p in default_wav.parent.iterdir()) == ["default.wav", "default.wav.json"]
 
