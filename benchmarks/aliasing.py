@@ -8,7 +8,10 @@ the bow is near the middle; the engine runs at 44.1 kHz x os and
 * "naive":  every os-th sample is kept (no filter: what running at a rate
   just high enough for the delays and dropping samples would give),
 * "fir":    bowsynth's decimation (Kaiser FIR, 100 dB, transition
-  0.4535..0.5465 fs), the default path of ``bowsynth render``.
+  0.4535..0.5465 fs) of the engine's point values (the render before issue 11),
+* "blep":   the engine's band-limited bridge force (BLEP/BLAMP at every jump and kink
+  of the bridge line, ``Voice(bandlimit=True)``), then the same FIR when os > 1: the
+  default path of ``bowsynth render`` (at os = 1 for A3: no oversampling).
 
 Measure: over a 1 s steady segment, a 4-term Blackman-Harris window, the
 power within +-8 bins (1 Hz bins) of each harmonic k f0 below Nyquist
@@ -17,7 +20,7 @@ is "non-harmonic" (aliases of harmonics above Nyquist land between the
 harmonics because fs/f0 is not an integer).  The ratio in dB, over the whole
 band and below 10 kHz, is printed as a table.
 
-Run: ``python benchmarks/aliasing.py`` (about a minute).
+Run: ``python benchmarks/aliasing.py [fs]`` (about a minute; fs defaults to 44100).
 """
 from __future__ import annotations
 
@@ -29,13 +32,14 @@ from scipy.signal.windows import blackmanharris
 from bowsynth.audio import render_full
 from bowsynth.presets import load_preset
 
-FS = 44100
+FS = int(sys.argv[1]) if len(sys.argv) > 1 else 44100
 
 
-def note(preset: str, os_factor: int, controls: dict, antialias: bool, duration: float = 2.5):
+def note(preset: str, os_factor: int, controls: dict, antialias: bool, duration: float = 2.5,
+         bandlimit: bool = False):
     r = render_full(preset, duration, fs=FS, oversample=os_factor, body="none", highpass=0.0,
                     normalize=None, gain=0.0, controls=controls, antialias=antialias,
-                    release=0.0)
+                    bandlimit=bandlimit, release=0.0)
     return r.samples
 
 
@@ -82,10 +86,12 @@ def main():
         for os_f in factors:
             f0, a_naive = aliasing_db(note(preset, os_f, ctl, False), FS, fn)
             _, a_fir = aliasing_db(note(preset, os_f, ctl, True), FS, fn)
-            rows.append((label, os_f, f0, a_naive, a_fir))
+            _, a_blep = aliasing_db(note(preset, os_f, ctl, True, bandlimit=True), FS, fn)
+            rows.append((label, os_f, f0, a_naive, a_fir, a_blep))
             print(f"{label:22s} os={os_f:2d} f0={f0:8.2f} Hz  drop samples: {a_naive['all']:6.1f} dB "
                   f"(<10k {a_naive['<10k']:6.1f})   FIR: {a_fir['all']:6.1f} dB "
-                  f"(<10k {a_fir['<10k']:6.1f})", flush=True)
+                  f"(<10k {a_fir['<10k']:6.1f})   BLEP: {a_blep['all']:6.1f} dB "
+                  f"(<10k {a_blep['<10k']:6.1f})", flush=True)
     return rows
 
 

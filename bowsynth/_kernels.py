@@ -1602,16 +1602,15 @@ def blep_sum(cells, xi_, x):
     front = xi_[XI_FRONT]
     cb = int(f0) - BLEP_W + 1
     acc = 0.0
-    for j in range(2 * BLEP_W):
-        c = cb + j
-        if front - BLEP_RING < c <= front:
-            r = CELL_RING + (c & (BLEP_RING - 1))
-            acc += (cells[r, 4] * (w0 * BLEP_TAPS[0, q, j] + w1 * BLEP_TAPS[0, q + 1, j]
-                                   + d0 * BLEP_TAPS[1, q, j] + d1 * BLEP_TAPS[1, q + 1, j])
-                    + cells[r, 5] * (w0 * BLEP_TAPS[2, q, j] + w1 * BLEP_TAPS[2, q + 1, j]
-                                     + d0 * BLEP_TAPS[3, q, j] + d1 * BLEP_TAPS[3, q + 1, j])
-                    + cells[r, 6] * (w0 * BLEP_TAPS[4, q, j] + w1 * BLEP_TAPS[4, q + 1, j]
-                                     + d0 * BLEP_TAPS[5, q, j] + d1 * BLEP_TAPS[5, q + 1, j]))
+    # the taps whose cells are recorded and still in the ring
+    for j in range(max(0, front - BLEP_RING + 1 - cb), min(2 * BLEP_W, front - cb + 1)):
+        r = CELL_RING + ((cb + j) & (BLEP_RING - 1))
+        acc += (cells[r, 4] * (w0 * BLEP_TAPS[0, q, j] + w1 * BLEP_TAPS[0, q + 1, j]
+                               + d0 * BLEP_TAPS[1, q, j] + d1 * BLEP_TAPS[1, q + 1, j])
+                + cells[r, 5] * (w0 * BLEP_TAPS[2, q, j] + w1 * BLEP_TAPS[2, q + 1, j]
+                                 + d0 * BLEP_TAPS[3, q, j] + d1 * BLEP_TAPS[3, q + 1, j])
+                + cells[r, 6] * (w0 * BLEP_TAPS[4, q, j] + w1 * BLEP_TAPS[4, q + 1, j]
+                                 + d0 * BLEP_TAPS[5, q, j] + d1 * BLEP_TAPS[5, q + 1, j]))
     h = xi_[XI_JHEAD]
     e1 = xi_[XI_JTAIL]
     while h < e1 and cells[CELL_RING + (h & (BLEP_RING - 1)), 0] <= x - BLEP_W:

@@ -390,7 +390,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
                 normalize: float = -1.0, subtype: str = "PCM_24", overwrite: bool = False,
                 seed: int = 0, block: int = BLOCK,
                 progress: Callable[[float], None] | None = None,
-                keep_samples: bool = True, fit_table: bool = False) -> MidiRendered:
+                keep_samples: bool = True, fit_table: bool = False, bandlimit: bool = True) -> MidiRendered:
     """Render a MIDI file as a bowed-string performance (see the module docstring).
 
     Parameters
@@ -413,6 +413,9 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
         live :class:`~bowsynth.stream.MidiStream` does by default (bounded block times;
         :class:`bowsynth.stream.Performer`); False (the default: an offline render has no
         deadline) refits at once, bit-identical to the one-voice-per-string path.
+    bandlimit : the strings' bridge forces band-limited in the engine (no oversampling
+        for anti-aliasing; :class:`~bowsynth.stream.MidiStream`); False: their point values,
+        oversampled as :func:`performance_oversampling` says and decimated.
 
     Returns
     -------
@@ -434,8 +437,9 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
     cm = load_map(cmap)
     score = read_midi(path, fs)
     plan, info, notices = plan_instruments(score, preset)
-    os_f = performance_oversampling(plan, info, fs)
-    stream = MidiStream(fs, oversample=os_f, plan=plan, cmap=cm, notices=notices, fit_table=fit_table)
+    os_f = performance_oversampling(plan, info, fs, bandlimit)
+    stream = MidiStream(fs, oversample=os_f, plan=plan, cmap=cm, notices=notices, fit_table=fit_table,
+                        bandlimit=bandlimit)
     import mido
     unterminated = held_to_the_end(info)
     if unterminated:
@@ -520,6 +524,7 @@ def render_midi(path, *, out=None, preset: str | None = None, cmap=None, fs: int
             "tempo_map": [[t, float(us) / 1e6, tp] for t, us, tp in score.tempo_map],
             "instruments": {str(ch + 1): ins for ch, ins in plan.items()},
             "controller_map": cm, "fs": fs, "oversample": os_f, "fs_internal": fs_int,
+            "bandlimited": bool(bandlimit),
             "duration_s": end / fs, "samples": int(end), "channels": 1 if mono else 2,
             "last_event_s": last / fs, "tail_cap_s": tail, "latency_removed_samples": lat,
             "gain_db": g_db, "normalize_dbfs": normalize, "peak_raw_N": peak_raw,

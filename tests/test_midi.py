@@ -530,15 +530,21 @@ def test_bank_performance_is_the_per_string_path():
     sha256 recorded with that path (commit 4cea82c's stream and voicepool, the kernels of the
     day).  Re-pinned for issue 11's loss filters (a change of the exact model, see
     tests/test_render_pinned.py); the bank and stream code the equality was shown for are
-    unchanged since, and tests/test_voicebank.py checks bank = lone voices bit for bit."""
+    unchanged since, and tests/test_voicebank.py checks bank = lone voices bit for bit.
+    Issue 11 item 3 made the band-limited bridge forces (no oversampling) the default: the
+    hashes above hold for ``bandlimit=False``, the band-limited ones are pinned beside them
+    (tests/test_bandlimit.py checks the band-limited bank against lone voices)."""
     from pathlib import Path
     ex = Path(__file__).resolve().parents[1] / "examples" / "midi"
-    pinned = {"double_stops.mid": "ff1ca6a42911589843fd113917ebd92c0fc513c4bdd9c177cdebe32e1aaf8f0b",
-              "legato_bend.mid": "363a8b85d2261deca6706486e231ed82e58abdc3fed8a49360120fe958a22d23"}
-    for name, sha in pinned.items():
+    pinned = {"double_stops.mid": ("ff1ca6a42911589843fd113917ebd92c0fc513c4bdd9c177cdebe32e1aaf8f0b",
+                                   "eb83a3075210395496a8c4a822e7b9dfc7dcd3a98360a73e62559e2b2ad03f5a"),
+              "legato_bend.mid": ("363a8b85d2261deca6706486e231ed82e58abdc3fed8a49360120fe958a22d23",
+                                  "03be35a86434acb7d41f821a700ada8c886d21331bd47b175ad33a6c9589a901")}
+    for name, (sha, sha_bl) in pinned.items():
         if not (ex / name).exists():
             pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")
-        assert _sha(render_midi(ex / name, tail=1.0).samples) == sha
+        assert _sha(render_midi(ex / name, tail=1.0, bandlimit=False).samples) == sha
+        assert _sha(render_midi(ex / name, tail=1.0).samples) == sha_bl
 
 
 def test_fit_table_notes_on_fresh_strings_match_refits_at_once(tmp_path):

@@ -30,6 +30,13 @@ plays +2.23 cents flat instead of +2.01 (from the audio, `bowsynth analyze`), ne
 stands).  (The cello's hash moved once more with the fit's guard against a core of no
 weight: an attempt it refuses no longer passes through the core taps' chain of scale
 ratios, a rounding-level change of the accepted fit.)  Nothing else may move these hashes.
+
+Issue 11, item 3: the exact model's bridge force is band-limited in the engine and the
+render no longer oversamples for anti-aliasing.  The hashes above are kept, for the
+render with ``bandlimit=False`` (the point values at the old oversampling: that path is
+bit-identical, so the band-limiting moved nothing else); the band-limited renders are
+pinned in PINNED_BANDLIMITED (recorded with the commit that made them the default;
+``tests/test_bandlimit.py`` checks them against the exact solution band-limited by quadrature).
 """
 import hashlib
 
@@ -55,6 +62,13 @@ PINNED = {
 }
 
 
+PINNED_BANDLIMITED = {
+    "default": "eb2ba8ba33c915114ecb1a578095fdb120cd8a59ea86aea01943536904046d82",
+    "vib_gliss": "d8f0f996f02901d4316f378637586de41d74d4699feb0c280c0eb21bf80a1405",
+    "paper": "7d46e2786b8410ca451e618cd9c8a31a94678eb2d5e9ac8deffad72bcdd6554c",
+}
+
+
 def _sha(x):
     return hashlib.sha256(np.ascontiguousarray(x, dtype="<f8").tobytes()).hexdigest()
 
@@ -62,12 +76,14 @@ def _sha(x):
 @pytest.mark.parametrize("case", sorted(PINNED))
 def test_render_output_is_pinned(case):
     kw, sha = PINNED[case]
-    assert _sha(render_full(**kw).samples) == sha
+    assert _sha(render_full(**kw, bandlimit=False).samples) == sha
+    if case in PINNED_BANDLIMITED:
+        assert _sha(render_full(**kw).samples) == PINNED_BANDLIMITED[case]
 
 
 def test_float_wav_holds_the_pinned_samples(tmp_path):
     p = tmp_path / "x.wav"
     y = render("default", 0.3, out=p, subtype="FLOAT")
-    assert _sha(y) == PINNED["default"][1]
+    assert _sha(y) == PINNED_BANDLIMITED["default"]
     back, fs = sf.read(p, dtype="float32")
     assert fs == 48000 and np.array_equal(back, y.astype(np.float32))
