@@ -24,11 +24,14 @@ output), ``contact_velocity`` the string velocity at the bow in m/s,
 dimensionless presets have T0 = c = 1.  Rows are converted at the internal
 rate, before decimation.
 
-Oversampling: the engine runs at ``fs * os``.  ``os`` is the larger of
-:data:`DEFAULT_OVERSAMPLE` and ``ALIAS_RATIO f0 / fs`` (anti-aliasing:
-measured in ``benchmarks/aliasing.py``) and what the exact model needs
-(each delay line at least :data:`MIN_DELAY` samples plus its loss taps:
-high notes and a bow close to the bridge need more); ``oversample=N``
+Oversampling: the engine runs at ``fs * os``.  The exact model's bridge force
+is band-limited in the engine (``Voice(bandlimit=True)``: BLEP/BLAMP at every
+jump and kink of the arriving wave, docs/engine.md), so ``os`` is what the
+delay lines need (each at least :data:`MIN_DELAY` samples plus its loss taps:
+high notes and a bow close to the bridge need more), usually 1.  The other
+signals, and ``bandlimit=False``, take the larger of that,
+:data:`DEFAULT_OVERSAMPLE` and ``ALIAS_RATIO f0 / fs`` (anti-aliasing by
+oversampling, measured in ``benchmarks/aliasing.py``); ``oversample=N``
 forces N (an error if N is too small for the delays).  The decimation
 filter is a linear-phase Kaiser-window FIR (100 dB stopband) with its
 cutoff at fs/2 and the transition band fs/2 +- 0.0465 fs: everything that
