@@ -107,7 +107,7 @@ def _blep_tables():
     cutoff BLEP_FC, unit area, support |u| < BLEP_W samples), of h = H', of the
     band-limited ramp Q(u) = int_{-W}^u H, and of the band-limited half parabola's residual
     int_{-W}^u Q - u_+^2 / 2 (made 0 at u = W) and its derivative, BLEP_P per sample.  The
-    integrals are Simpson's rule on a grid 16x finer (error ~1e-13)."""
+    integrals are Simpson's rule on a grid 16x finer."""
     import numpy as np
 
     def kernel(u):
@@ -130,8 +130,9 @@ def _blep_tables():
     k = slice(None, None, fine)
     up = np.maximum(u[k], 0.0)
     H, h, Q, S = H[::fine // 2], h[k], Q[::fine // 4], S[::fine // 8]
-    c = S[-1] - 0.5 * BLEP_W ** 2          # the kernel's second moment / 2 (~0: flat passband)
-    # rows: H, h (the step), Q, H (the ramp), the half parabola's residual and its derivative
+    c = S[-1] - 0.5 * BLEP_W ** 2          # the kernel's second moment / 2
+    # rows: H and its derivative h (the step), Q (the ramp; its derivative is row 0), the
+    # half parabola's residual and its derivative
     return np.stack((H, h, Q, S - 0.5 * up ** 2 - c * H, Q - up - c * h))
 
 
