@@ -143,7 +143,8 @@ def _blep_taps():
     """BLEP_TAB rearranged per tap: [row, q, j] at u = q / BLEP_P + W - 1 - j (q = 0..P,
     j = 0..2W-1), the sharp step, ramp and half parabola subtracted (taps j < W lie at
     u >= 0, the others at u <= 0: one-sided at u = 0).  Rows: the step's residual and its
-    derivative, the ramp's, the half parabola's."""
+    derivative, the ramp's residual (its derivative is row 0), the half parabola's residual
+    and its derivative."""
     import numpy as np
     q = np.arange(BLEP_P + 1)[:, None]
     j = np.arange(2 * BLEP_W)[None, :]
@@ -151,7 +152,7 @@ def _blep_taps():
     u = q / BLEP_P + BLEP_W - 1 - j
     step = (j < BLEP_W).astype(float)
     H, h, Q, S, dS = (BLEP_TAB[r][k] for r in range(5))
-    return np.stack((H - step, h, Q - u * step, H - step, S, dS))
+    return np.stack((H - step, h, Q - u * step, S, dS))
 
 
 BLEP_TAPS = _blep_taps()
@@ -826,7 +827,6 @@ def fit_line_gains(a, aq, theta1, taps, q, alone, xi_, work):
     nbb = xi_[XI_NBOXB + o]
     mn = xi_[XI_MB + q]
     nb = xi_[XI_NBOXB + q]
-    hrow = T_BOXH + 2 * q
     if nb == 0:
         return True
     nu = nb + 1
@@ -1465,7 +1465,9 @@ def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx, slot):
     i = int(f0)
     j = 4 + 2 * slot
     # the reconstruction of cell i + 1 (cached for the next step) reads cells up to i + 3
-    exact_prepare(buf, taps, xi_, 2, i + 3, n, mask)
+    # (the lagged reader reads behind the bridge reader: its cells are ready)
+    if slot == 0:
+        exact_prepare(buf, taps, xi_, 2, i + 3, n, mask)
     if cidx[2 + slot] != i:
         if cidx[2 + slot] == i - 1:
             for c in range(10):
@@ -1538,15 +1540,24 @@ def blep_skip(cells, xi_, c0):
 
 
 @njit(cache=CACHE, _nrt=False)
-def blep_scan(buf, cells, cidx, xi_, mask):
-    """Record every discontinuity of the bridge line's reconstruction (a jump or kink at a
-    cell boundary, the sub-cell jump of a Harten cell) up to the bridge reader's frontier
-    cell cidx[2] + 1 that is not recorded yet, oldest first."""
-    top = cidx[2] + 1
+def blep_scan(buf, cells, cidx, xi_, mask, top, const):
+    """Record every discontinuity of the bridge line's reconstruction up to cell ``top`` (the
+    bridge reader's frontier) that is not recorded yet, oldest first: the jump, kink and
+    bend at each cell boundary, and the sub-cell jump of each Harten cell.  With the
+    constant reconstruction (``const``: lossless, on the grid) every boundary is a jump
+    between cell values."""
     c0 = max(xi_[XI_FRONT] + 1, top - (xi_[XI_LAG] + BLEP_W + 2))
     if c0 > top:
         return
     blep_skip(cells, xi_, c0)
+    if const:
+        for c in range(c0, top + 1):
+            r = CELL_RING + (c & (BLEP_RING - 1))
+            cells[r, 4] = (buf[L_YO, c & mask] if c >= 0 else 0.0) - (buf[L_YO, (c - 1) & mask] if c >= 1 else 0.0)
+            cells[r, 5] = 0.0
+            cells[r, 6] = 0.0
+        xi_[XI_FRONT] = top
+        return
     j = frontier_row(buf, cells, cidx, c0 - 1, mask)
     _, _, vr, sr, cr = cell_ends(cells, j)
     for c in range(c0, top + 1):
@@ -1564,22 +1575,6 @@ def blep_scan(buf, cells, cidx, xi_, mask):
         sr = s1
         cr = c1
     xi_[XI_FRONT] = top
-
-
-@njit(cache=CACHE, _nrt=False)
-def blep_scan_constant(buf, xi_, top, mask, cells):
-    """blep_scan for the constant reconstruction (lossless, on the grid): a jump at every
-    cell boundary, up to cell ``top``."""
-    c0 = max(xi_[XI_FRONT] + 1, top - (xi_[XI_LAG] + BLEP_W + 2))
-    blep_skip(cells, xi_, c0)
-    for c in range(c0, top + 1):
-        a = buf[L_YO, c & mask] if c >= 0 else 0.0
-        b = buf[L_YO, (c - 1) & mask] if c >= 1 else 0.0
-        r = CELL_RING + (c & (BLEP_RING - 1))
-        cells[r, 4] = a - b
-        cells[r, 5] = 0.0
-        cells[r, 6] = 0.0
-    xi_[XI_FRONT] = max(xi_[XI_FRONT], top)
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
@@ -1609,9 +1604,9 @@ def blep_sum(cells, xi_, x):
         acc += (cells[r, 4] * (w0 * BLEP_TAPS[0, q, j] + w1 * BLEP_TAPS[0, q + 1, j]
                                + d0 * BLEP_TAPS[1, q, j] + d1 * BLEP_TAPS[1, q + 1, j])
                 + cells[r, 5] * (w0 * BLEP_TAPS[2, q, j] + w1 * BLEP_TAPS[2, q + 1, j]
-                                 + d0 * BLEP_TAPS[3, q, j] + d1 * BLEP_TAPS[3, q + 1, j])
-                + cells[r, 6] * (w0 * BLEP_TAPS[4, q, j] + w1 * BLEP_TAPS[4, q + 1, j]
-                                 + d0 * BLEP_TAPS[5, q, j] + d1 * BLEP_TAPS[5, q + 1, j]))
+                                 + d0 * BLEP_TAPS[0, q, j] + d1 * BLEP_TAPS[0, q + 1, j])
+                + cells[r, 6] * (w0 * BLEP_TAPS[3, q, j] + w1 * BLEP_TAPS[3, q + 1, j]
+                                 + d0 * BLEP_TAPS[4, q, j] + d1 * BLEP_TAPS[4, q + 1, j]))
     h = xi_[XI_JHEAD]
     e1 = xi_[XI_JTAIL]
     while h < e1 and cells[CELL_RING + (h & (BLEP_RING - 1)), 0] <= x - BLEP_W:
@@ -1645,12 +1640,11 @@ def bridge_output(mode, buf, taps, xi_, p, n, mask, cells, cidx, const):
         return v
     x = p - xi_[XI_LAG]
     if const:
-        blep_scan_constant(buf, xi_, int(round(p)), mask, cells)
-        k = int(round(x))
-        f = buf[L_YO, k & mask] if k >= 0 else 0.0
+        blep_scan(buf, cells, cidx, xi_, mask, int(round(p)), True)
+        f = exact_value(buf, taps, xi_, 2, x, n, mask)
     else:
-        if p >= -4.0:
-            blep_scan(buf, cells, cidx, xi_, mask)
+        if p >= -4.0:                     # (bridge_value has reconstructed the frontier cell)
+            blep_scan(buf, cells, cidx, xi_, mask, cidx[2] + 1, False)
         f = bridge_value(buf, taps, xi_, x, n, mask, cells, cidx, 1)
     return f + blep_sum(cells, xi_, x)
 

@@ -217,6 +217,7 @@ def run_all(seconds: float = 2.0, repeats: int = 3) -> dict:
     base = res["baseline_stk_like_waveguide"]["ns_per_sample"]
     configs = {
         "exact": dict(model="exact"),
+        "exact_bandlimited": dict(model="exact", bandlimit=True),
         "exact_no_bridge_output": dict(model="exact", bridge_output=False),
         "exact_kirchhoff_carrier": dict(model="exact", params=dict(DEFAULT, Gamma=1.0)),
         "rom": dict(model="rom"),

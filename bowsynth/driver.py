@@ -92,7 +92,7 @@ class NoteSource:
         self.n_slips = 0
         self.t_engine = 0.0
         self.events = []
-        self.lag = getattr(voice, "latency", 0) if output == "bridge_force" else 0
+        self.lag = voice.latency if output == "bridge_force" else 0
 
     def block(self, n: int) -> np.ndarray:
         skip = self.lag if self.pos == 0 else 0

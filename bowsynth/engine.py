@@ -96,8 +96,8 @@ def _latency(bandlimit, latency) -> int:
     """The lag of a band-limited bridge output in samples (0 without)."""
     if not bandlimit:
         if latency not in (None, 0):
-            raise ParameterError("latency is the lag of the band-limited bridge output: "
-                                 "it needs bandlimit=True")
+            raise ParameterError("latency is the lag of the exact model's band-limited bridge "
+                                 "force: it needs bandlimit=True (and model exact)")
         return 0
     if latency is None:
         return K.BLEP_W
@@ -154,11 +154,11 @@ class Voice:
     bandlimit : bool
         ``exact``: band-limit the bridge force (every jump and kink of the arriving wave
         corrected at its sub-sample position, BLEP/BLAMP with a Kaiser-windowed sinc of cutoff
-        0.45 x the sample rate): anti-aliased at the engine's own rate, ``latency`` samples
+        0.42 x the sample rate): anti-aliased at the engine's own rate, ``latency`` samples
         late (the other rows are not delayed).  False: the point value (aliased).
     latency : int, optional
-        The lag of the band-limited bridge force, ``BLEP_W`` (12) .. ``BLEP_MAX_LAG`` (64)
-        samples (default 12).  :attr:`latency` holds it (0 without ``bandlimit``).
+        The lag of the band-limited bridge force, ``BLEP_W`` (8) .. ``BLEP_MAX_LAG`` (64)
+        samples (default 8).  :attr:`latency` holds it (0 without ``bandlimit``).
     """
 
     def __init__(self, model: str, params, *, dt: float, max_delay: float | None = None,

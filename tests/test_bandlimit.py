@@ -49,7 +49,7 @@ def test_tables_match_quadrature():
     u = 3.7
     q = quad(step_ref, -W, u, limit=200, epsabs=1e-12)[0]
     assert abs(K.blep_hermite(2, 0, u) - q) < 1e-8
-    for r in (0, 2, 4):
+    for r in (0, 2, 3):             # the step's, the ramp's and the half parabola's residuals
         t = K.BLEP_TAPS[r]
         assert np.max(np.abs(t[:, 0])) < 1e-3 and np.max(np.abs(t[:, -1])) < 1e-3
 
