@@ -305,7 +305,7 @@ class Voice:
                                self.lin_h, self.work, out, ev_t, ev_k, ev_lb, ev_la)
         if ne < 0:
             self._raise(ne, ctrl)
-        if not np.all(np.isfinite(out)):
+        if not K.outputs_finite(out, 0, n):              # the bank's check, per voice
             self._raise(K.ERR_NONFINITE, ctrl)
         ev = np.empty(ne, dtype=EVENT_DTYPE)
         ev["time"] = ev_t[:ne]
