@@ -41,7 +41,7 @@ def ratios(beta, xi=0.2, f0=220.0, fs=48000.0, ks=(1, 2, 3, 5, 10, 30, 90), line
     for k in ks:
         th = k * math.pi * om * dt
         H = line_gain(taps, xi_, 0, th) * line_gain(taps, xi_, 1, th)
-        out.append((-math.log(abs(H))) / (2 * beta * k * math.pi / om))
+        out.append((-math.log(abs(H))) / (2 * beta * k * math.pi))
     return ks, out
 
 

@@ -1004,13 +1004,30 @@ def lsq_householder(M, rhs, x, m, n):
         x[i] = acc / M[i, i]
 
 
+@njit(cache=CACHE, _nrt=False, inline="always")
+def exact_delays(xi, dt):
+    """Delays in samples of the bridge line, the nut line and the bridge output (bow ->
+    bridge): the paths 2 xi, 2 (1 - xi) and xi at the undamped wave speed 1.
+
+    The string's modal damping (roots -beta |k| +- i |k| w' per wavenumber k, w' =
+    sqrt(1 - beta^2)) fixes no single speed for a delay model with zero-phase losses at
+    O(beta^2): delays L / w' (the free modes' phase speed w') let a free corner recur at the
+    string's period 2 / w', delays L w' (the speed 1 / w' of a wave of real frequency,
+    kappa = w (w' - i beta)) put the loop's poles on the string's roots.  The two bracket
+    the bowed pitch (0.2..1.2 cents flat and 0.2..1.3 cents sharp of the 800-mode string at
+    beta = 0.03), and their geometric mean, the undamped speed, centres it (docs/engine.md,
+    "The delays at O(beta^2)").  The losses keep a = beta x delay / w' on every line
+    (loss_filters): with any of the three the loop's poles decay at the modal rate beta k pi.
+    """
+    return 2.0 * xi / dt, 2.0 * (1.0 - xi) / dt, xi / dt
+
+
 @njit(cache=CACHE, _nrt=False)
 def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work, ftab, fkey, fint):
     """Derived coefficients of the exact model for the controls of sample n.
 
     d = mu arccos(beta) / (pi sqrt(1 - beta^2)) (theory.d_pm at Gamma = 0);
-    delays 2 xi / w', 2 (1 - xi) / w' and xi / w' (bow -> bridge) in samples
-    with w' = sqrt(1 - beta^2) the damped wave speed; the loss filters
+    the delays (exact_delays); the loss filters
     (loss_update: the fit table or loss_filters) when loss_refit_needed.  Returns False
     when a delay is too short.
     """
@@ -1021,9 +1038,7 @@ def exact_coefs(ctrl, n, law, xf, xi_, taps, mmax, mask, work, ftab, fkey, fint)
     r = ctrl[C_RATIO, n]
     vc = ctrl[C_VC, n]
     om = math.sqrt(1.0 - beta * beta)
-    db = 2.0 * xi / (om * dt)
-    dn = 2.0 * (1.0 - xi) / (om * dt)
-    do = xi / (om * dt)
+    db, dn, do = exact_delays(xi, dt)
     xf[XF_DB] = db
     xf[XF_DN] = dn
     xf[XF_DO] = do
@@ -1306,9 +1321,7 @@ def fit_table_fill(keys, mmax, taps, xi_, work, ftab, fkey, fint):
         xi = keys[e, 1]
         dt = keys[e, 2]
         om = math.sqrt(1.0 - beta * beta)
-        db = 2.0 * xi / (om * dt)
-        dn = 2.0 * (1.0 - xi) / (om * dt)
-        do = xi / (om * dt)
+        db, dn, do = exact_delays(xi, dt)
         fkey[e, 2] = 0.0
         if min(math.floor(db), math.floor(dn), math.floor(do)) < 4.0:
             continue
@@ -1772,10 +1785,9 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work,
     Uniform tension T = 1 + (Gamma/2) int_0^1 u_x^2 dx (eqs. NLS-u-undamp,
     StringPDEDamp, as in bowsynth.reference.modal_string): with I = int (c u_x)^2 and
     c^2 = T, T = 1 + Gamma I / (2 T), so T = (1 + sqrt(1 + 2 Gamma I)) / 2.
-    The waves travel at sqrt(T - beta^2) (the damped speed of every mode
-    at tension T), so the delays become travel times: the travel clock
-    sigma advances by sqrt(T - beta^2) / sqrt(1 - beta^2) per sample and each
-    line is read where sigma is its path length (in rest samples) behind.
+    The waves travel at c = sqrt(T) (the undamped speed, as exact_delays at T = 1), so the
+    delays become travel times: the travel clock sigma advances by c per sample and each
+    line is read where sigma is its path length (in rest samples, exact_delays) behind.
     The gap at tension T is d = mu arccos(beta/c) / (pi sqrt(c^2 - beta^2))
     (eq. NLS-innerBC: a force mu lambda makes a slope jump mu lambda / T;
     theory.d_pm with gamma' = mu / c^2), and the bridge force T u_x(0) = 2 c x the arriving
@@ -1802,10 +1814,11 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work,
         tension_pump(buf, mask, n, n - xf[XF_PB], n - xf[XF_PN], (c - c_prev) / (c + c_prev))
     wc = math.sqrt(T - beta * beta)
     s_n = travel_clock(buf, n, mask)
-    buf[L_SIG, (n + 1) & mask] = s_n + wc / om
-    pb = read_position(buf, mask, n, s_n - 2.0 * xi / (om * dt), xf[XF_PB])
-    pn = read_position(buf, mask, n, s_n - 2.0 * (1.0 - xi) / (om * dt), xf[XF_PN])
-    po = read_position(buf, mask, n, s_n - xi / (om * dt), xf[XF_PO])
+    buf[L_SIG, (n + 1) & mask] = s_n + c
+    rb, rn, ro = exact_delays(xi, dt)
+    pb = read_position(buf, mask, n, s_n - rb, xf[XF_PB])
+    pn = read_position(buf, mask, n, s_n - rn, xf[XF_PN])
+    po = read_position(buf, mask, n, s_n - ro, xf[XF_PO])
     xf[XF_PB] = pb
     xf[XF_PN] = pn
     xf[XF_PO] = po
@@ -3211,7 +3224,7 @@ def controls_check(ctrl, n, active, law, ranges, longest, lo, hi, begin):
     ``ranges[row]`` = (a, b, a_open, b_open): every value of the row must lie in
     that interval (NaN never does); the friction rows are skipped for Coulomb
     voices (unused).  ``longest[v]``: the longest delay (samples) the voice's lines
-    hold, needed 2 / (sqrt(1 - beta_max^2) dt_min) (inf: no lines).  ``lo``, ``hi``
+    hold, needed 2 / dt_min, the round trip (inf: no lines).  ``lo``, ``hi``
     (voices, N_CTRL) receive the row bounds.  Returns -1, or v * (N_CTRL + 1) + row of
     the first violation (row N_CTRL: the delay lines are too short).
     """
@@ -3230,7 +3243,7 @@ def controls_check(ctrl, n, active, law, ranges, longest, lo, hi, begin):
                 if not ok:                  # NaN fails every comparison
                     return v * (ctrl.shape[1] + 1) + row
         if longest[v] < math.inf:
-            need = 2.0 / (math.sqrt(1.0 - hi[v, C_BETA] ** 2) * lo[v, C_DT])
+            need = 2.0 / lo[v, C_DT]
             if need > longest[v] * (1.0 + 1e-12):
                 return v * (ctrl.shape[1] + 1) + ctrl.shape[1]
     return -1

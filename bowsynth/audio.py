@@ -111,10 +111,10 @@ def needed_oversampling(preset: Preset, bounds: Mapping, fs: float, model: str) 
     xi_lo, xi_hi = bounds["position"]
     cents_hi = 100.0 * bounds["pitch"][1] + bounds["vibrato_depth"][1]
     f_hi = preset.f0_hz * 2.0 ** (cents_hi / 1200.0)
-    shortest = min(xi_lo, 2.0 * (1.0 - xi_hi))          # do = xi/(om dt), dn = 2(1-xi)/(om dt)
+    shortest = min(xi_lo, 2.0 * (1.0 - xi_hi))          # do = xi/dt, dn = 2(1-xi)/dt
     for k in range(1, MAX_OVERSAMPLE + 1):
         dt = 2.0 * f_hi / (fs * k)
-        delay = shortest / (om * dt)
+        delay = shortest / dt
         taps = math.ceil(6.0 * beta * delay / om)
         if delay >= MIN_DELAY + taps:
             return k
@@ -231,9 +231,8 @@ def render_full(preset: "str | os.PathLike | Preset" = "default", duration: floa
     params = pre.engine_params(model)
     cents_lo = 100.0 * bounds["pitch"][0] - bounds["vibrato_depth"][1]
     f_lo = pre.f0_hz * 2.0 ** (cents_lo / 1200.0)
-    om = math.sqrt(1.0 - params["beta"] ** 2)
     dt0 = 2.0 * pre.f0_hz / fs_int
-    voice = Voice(model, params, dt=dt0, max_delay=2.0 / (om * 2.0 * f_lo / fs_int) + 8.0,
+    voice = Voice(model, params, dt=dt0, max_delay=fs_int / f_lo + 8.0,
                   bandlimit=bandlimit)
     ctl = ControlSet(curves, pre, fs_int, smooth_s=smooth)
     dec = Decimator(os_f, None if antialias else np.r_[np.zeros(os_f - 1), 1.0, np.zeros(os_f - 1)])

@@ -49,12 +49,12 @@ for _name, _row in CONTROL_ROWS.items():
 _KINDS = np.asarray(EVENT_KINDS)
 
 
-def line_sizes(longest: float, beta: float) -> tuple[int, int]:
+def line_sizes(longest: float) -> tuple[int, int]:
     """(mmax, ring length) of an exact voice whose lines hold delays up to ``longest``
     samples: loss-kernel cores span T_CORE in time (the smallest step has the longest
-    delay), the ring a power of 2 holding the delay and the kernels' reach."""
-    om = math.sqrt(1.0 - beta ** 2)
-    mmax = max(64, int(math.ceil(K.T_CORE * om * longest / 2.0)) + 3)
+    delay, the round trip 2 / dt), the ring a power of 2 holding the delay and the kernels'
+    reach."""
+    mmax = max(64, int(math.ceil(K.T_CORE * longest / 2.0)) + 3)
     return mmax, 1 << max(6, int(math.ceil(math.log2(longest + 2 * mmax + 16))))
 
 
@@ -177,18 +177,17 @@ class Voice:
         self.bridge_mode = _bridge_mode(self.bridge_output, self.bandlimit)
         p = self.params
         if model == "exact":
-            om = math.sqrt(1.0 - p.beta ** 2)
             if max_delay is None:
-                longest = 2.0 / (om * self.dt)
+                longest = 2.0 / self.dt            # the round trip (exact_delays)
                 if longest > MAX_LINE:
                     raise ParameterError(
-                        f"dt = {self.dt:g} with beta = {p.beta:g} needs delay lines of {longest:.4g} "
-                        f"samples, more than {MAX_LINE}: raise dt or lower beta")
+                        f"dt = {self.dt:g} needs delay lines of {longest:.4g} "
+                        f"samples, more than {MAX_LINE}: raise dt")
             else:
                 longest = number(max_delay, "max_delay", 4.0, MAX_LINE, what="samples")
-            #: the longest delay (samples) the lines hold: a control dt or beta needing more is refused
+            #: the longest delay (samples) the lines hold: a control dt needing more is refused
             self.longest = float(longest)
-            self.mmax, size = line_sizes(longest, p.beta)
+            self.mmax, size = line_sizes(longest)
             self.buf = np.zeros((K.L_ROWS, size))
             self.taps = np.zeros((K.T_ROWS, 2 * self.mmax + 1))
             self.xf = np.zeros(K.XF_LEN)
@@ -727,9 +726,9 @@ _ZERO = np.zeros(1, dtype=np.int64)
 def _control_error(row: int, lo: np.ndarray, hi: np.ndarray, longest: float, dt: float):
     """The ParameterError for a violation found by _kernels.controls_check."""
     if row == K.N_CTRL:
-        need = 2.0 / (math.sqrt(1.0 - hi[K.C_BETA] ** 2) * lo[K.C_DT])
+        need = 2.0 / lo[K.C_DT]
         raise ParameterError(
-            f"control dt = {lo[K.C_DT]:.6g} (with beta up to {hi[K.C_BETA]:.6g}) needs delay "
+            f"control dt = {lo[K.C_DT]:.6g} needs delay "
             f"lines of {need:.6g} samples; this voice holds {longest:.6g} (sized for "
             f"dt = {dt:g}): build the Voice with max_delay >= {math.ceil(need)}")
     name = next(k for k, r in CONTROL_ROWS.items() if r == row)
@@ -827,7 +826,7 @@ def simulate(model: str, params, duration: float, *, dt: float,
     ctrl = _control_block(voice, controls, t)
     if controls and ("dt" in controls or "beta" in controls) and model == "exact":
         # size the delay lines for the smallest step and the largest damping
-        need = 2.0 / (math.sqrt(1.0 - ctrl[K.C_BETA].max() ** 2) * ctrl[K.C_DT].min())
+        need = 2.0 / ctrl[K.C_DT].min()
         if need > voice.longest:
             voice = Voice(model, params, dt=dt, bridge_output=want_bridge, max_delay=need)
     if controls and "dt" in controls:

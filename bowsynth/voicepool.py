@@ -228,10 +228,9 @@ def performance_ring(fs_internal: float) -> int:
     for strings in INSTRUMENTS.values():
         for _, preset, offset in strings:
             pre = load_preset(preset)
-            beta = pre.engine_params("exact")["beta"]
             f_lo = pre.f0_hz * 2.0 ** ((offset + MIN_SEMIS) / 12.0)
-            longest = 2.0 / (math.sqrt(1.0 - beta ** 2) * 2.0 * f_lo / fs_internal) + 8.0
-            ring = max(ring, line_sizes(longest, beta)[1])
+            longest = fs_internal / f_lo + 8.0
+            ring = max(ring, line_sizes(longest)[1])
     return ring
 
 
@@ -256,10 +255,9 @@ class StringVoice:
         self.fs = float(fs_internal)
         p = self.pre.engine_params("exact")
         self.params = p
-        om = math.sqrt(1.0 - p["beta"] ** 2)
         f_lo = self.f0_hz * 2.0 ** (MIN_SEMIS / 12.0)
         self.dt = 2.0 * self.f0_hz / self.fs
-        self.max_delay = 2.0 / (om * 2.0 * f_lo / self.fs) + 8.0
+        self.max_delay = self.fs / f_lo + 8.0
         self.arr = arrays
         self.row = arrays.add(self, bus)
         self.voice = None

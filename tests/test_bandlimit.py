@@ -176,14 +176,20 @@ def test_latency_is_checked():
 
 
 def test_render_runs_without_oversampling_and_is_aligned():
-    # the default note: band-limited at 1x, against the point values at 4x decimated by the
-    # FIR; the lag is removed, so the two line up to a fraction of a sample
+    # the default note band-limited at 1x against its point values at 1x (the same model and
+    # step, only the output stage and its lag differ), and at 4x against the FIR decimation:
+    # the lag is removed, so each pair lines up to a fraction of a sample.  (Renders at
+    # different steps are no reference for the alignment: the attack leaves 1x, 2x, 4x and
+    # 8x up to 3 samples apart in phase, 8-21 % rms, at the same steady pitch.)
     kw = dict(body="none", highpass=0.0, normalize=None, gain=0.0, release=0.0)
-    r1 = render_full("default", 0.3, fs=44100, **kw)
-    assert r1.info["oversample"] == 1
-    r4 = render_full("default", 0.3, fs=44100, oversample=4, bandlimit=False, **kw)
-    a, b = r1.samples[4000:13000], r4.samples[4000:13000]
-    lags = np.arange(-3, 4)
-    c = [np.dot(a[10:-10], np.roll(b, k)[10:-10]) for k in lags]
-    assert lags[int(np.argmax(c))] == 0
-    assert np.sqrt(np.mean((a - b) ** 2)) < 0.05 * np.sqrt(np.mean(b ** 2))
+    for os_, bound in ((1, 0.02), (4, 0.005)):
+        rb = render_full("default", 0.3, fs=44100, oversample=os_, **kw)
+        assert rb.info["oversample"] == os_ and rb.info["bandlimited"]
+        rp = render_full("default", 0.3, fs=44100, oversample=os_, bandlimit=False, **kw)
+        a, b = rb.samples[4000:13000], rp.samples[4000:13000]
+        lags = np.arange(-3, 4)
+        c = [np.dot(a[10:-10], np.roll(b, k)[10:-10]) for k in lags]
+        assert lags[int(np.argmax(c))] == 0
+        # measured 0.8 % (1x: the point values' aliases) and 0.08 % (4x)
+        assert np.sqrt(np.mean((a - b) ** 2)) < bound * np.sqrt(np.mean(b ** 2))
+    assert render_full("default", 0.3, fs=44100, **kw).info["oversample"] == 1

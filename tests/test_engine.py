@@ -161,8 +161,10 @@ def test_exact_damped_transient_follows_the_modal_string():
 @pytest.mark.parametrize("fs", [48000.0, 192000.0])
 @pytest.mark.parametrize("beta", [0.0005, 0.01])
 def test_exact_loss_filters_give_the_modal_damping(beta, fs):
-    # the modal string's mode k decays at beta k pi / w' in time, i.e. loses
-    # exp(-2 beta k pi / w'^2) per round trip (a Poisson kernel); each line passes DC exactly
+    # the modal string's mode k decays at beta k pi in time; the loop's pole at harmonic k
+    # decays at a w / D (a: the round trip's Poisson half-width, D: its delay, 2 time units
+    # at the undamped speed of exact_delays), so the round trip loses exp(-2 beta k pi) at
+    # w = k pi w' (a = 2 beta / w'); each line passes DC exactly
     om = np.sqrt(1 - beta ** 2)
     dt = 2 * 220 / fs
     v = Voice("exact", dict(mu=0.8, v0=0.1, xi=0.2, beta=beta, friction=HYP), dt=dt)
@@ -175,7 +177,7 @@ def test_exact_loss_filters_give_the_modal_damping(beta, fs):
         th = k * np.pi * om * dt
         g = np.prod([K.line_gain(v.taps, q, v.xi[K.XI_MB + q], nbox, th)
                      for q, nbox in ((0, nb), (1, nn))])
-        ratio = -np.log(g) / (2 * beta * k * np.pi / om)
+        ratio = -np.log(g) / (2 * beta * k * np.pi)
         assert abs(ratio - 1.0) < (1e-6 if k == 1 else 0.03), (k, ratio)
 
 
@@ -199,7 +201,7 @@ def test_exact_loss_filters_are_passive(dt):
     # and the note grew without bound); checked by an FFT of the written-out kernel
     for beta in (0.0005, 0.01, 0.05, 0.3, 0.9):
         for xi in (0.03, 0.1, 0.2, 0.5):
-            if 2 * xi / (np.sqrt(1 - beta ** 2) * dt) < 12:
+            if 2 * xi / dt < 12:                       # the bridge line's delay (exact_delays)
                 continue
             v = Voice("exact", dict(mu=0.8, v0=0.1, xi=xi, beta=beta, friction=HYP), dt=dt)
             v.process(1)

@@ -533,13 +533,14 @@ def test_bank_performance_is_the_per_string_path():
     unchanged since, and tests/test_voicebank.py checks bank = lone voices bit for bit.
     Issue 11 item 3 made the band-limited bridge forces (no oversampling) the default: the
     hashes above hold for ``bandlimit=False``, the band-limited ones are pinned beside them
-    (tests/test_bandlimit.py checks the band-limited bank against lone voices)."""
+    (tests/test_bandlimit.py checks the band-limited bank against lone voices).  Both
+    re-pinned for issue 11's delays at the undamped speed (tests/test_render_pinned.py)."""
     from pathlib import Path
     ex = Path(__file__).resolve().parents[1] / "examples" / "midi"
-    pinned = {"double_stops.mid": ("ff1ca6a42911589843fd113917ebd92c0fc513c4bdd9c177cdebe32e1aaf8f0b",
-                                   "eb83a3075210395496a8c4a822e7b9dfc7dcd3a98360a73e62559e2b2ad03f5a"),
-              "legato_bend.mid": ("363a8b85d2261deca6706486e231ed82e58abdc3fed8a49360120fe958a22d23",
-                                  "03be35a86434acb7d41f821a700ada8c886d21331bd47b175ad33a6c9589a901")}
+    pinned = {"double_stops.mid": ("d91d2ec1ab06c96b2b807143a9fe4e4ec4065ad0f349b72bd00ce9a7dc644ae2",
+                                   "a45ab8491f916bce0474b960e27bd2280a6694c5a4ca616d10bc0d1bcfc70ed4"),
+              "legato_bend.mid": ("46b9b8339b29ce8782a5612a795d56d09eefdfa98d63a8fd3d474d3d1a4758e0",
+                                  "99a13d5c09f4e0893ecc6fa901859aefcc1bc7d11422d489bf24115ca7f41aa5")}
     for name, (sha, sha_bl) in pinned.items():
         if not (ex / name).exists():
             pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")

@@ -9,7 +9,7 @@ from bowsynth import _kernels as K
 
 def _fitted(beta, xi, dt):
     om = math.sqrt(1 - beta * beta)
-    db, dn, do = 2 * xi / (om * dt), 2 * (1 - xi) / (om * dt), xi / (om * dt)
+    db, dn, do = K.exact_delays(xi, dt)
     mmax = max(64, int(math.ceil(K.T_CORE * om * dn / 2.0)) + 3)
     taps = np.zeros((K.T_ROWS, 2 * mmax + 1))
     xi_ = np.zeros(K.XI_LEN, dtype=np.int64)

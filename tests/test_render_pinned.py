@@ -37,6 +37,12 @@ render with ``bandlimit=False`` (the point values at the old oversampling: that 
 bit-identical, so the band-limiting moved nothing else); the band-limited renders are
 pinned in PINNED_BANDLIMITED (recorded with the commit that made them the default;
 ``tests/test_bandlimit.py`` checks them against the exact solution band-limited by quadrature).
+
+Re-pinned a fourth time, on purpose, for the exact model's delays (issue 11, item 1: the
+paths at the undamped speed, ``_kernels.exact_delays``, instead of the damped modes' w').
+A change of the model at O(beta^2): the default note (beta = 0.005) plays +2.09 cents
+flat instead of +2.11 (``bowsynth analyze`` of a 3 s render); at beta = 0.03 the grid of
+docs/rom-vs-string.md moves by -0.8 cent.  The rom's hash stands.
 """
 import hashlib
 
@@ -48,24 +54,24 @@ from bowsynth.audio import render, render_full
 
 PINNED = {
     "default": (dict(preset="default", duration=0.3),
-                "f3e1102d79a74b356b6b79764573f991ce62c96f82f029d2173ae47656e5948d"),
+                "8b16f795692d14b18646ec61334c6f92631bd086c5e93d6f128ef9270a87a0fc"),
     "vib_gliss": (dict(preset="violin_a", duration=0.4,
                        controls={"pitch": "0:0, 0.1:0, 0.3:2", "vibrato_rate": 6.0,
                                  "vibrato_depth": "0:0, 0.1:20"}),
-                  "aa5fcf54d3d049bcd4de75c88d6dd16a42b4aa50f8701e921f4ff7e7cd819f75"),
+                  "b5ebb461decb7eee25626c06481941ace08934cac7765cd6cabab3457c5c2357"),
     "rom": (dict(preset="default", duration=0.15, model="rom"),
             "28ae6953338bbbd78a291a6f57c724d75371980dc89ce0ea469892e0af71866e"),
     "paper": (dict(preset="paper_linear_vw", duration=0.2, gain=0.0),
-              "a782c9d492f94f32f78c9dc6af0ed8eb4e9971df99d6b57154652621b96937cd"),
+              "be50548df5795497d5c892401731b027c4b3722e1824ded41729b070b6e28178"),
     "cello_body_friction": (dict(preset="cello_c", duration=0.3, output="friction"),
-                            "6a272adaa9b633d4087103eab2ed2755949e4558648f9f24cffca3ec44bf3e45"),
+                            "67415c259fbe311e06deba7c5785312a1aadba1a2090edb82d9f6e7a5e4e3852"),
 }
 
 
 PINNED_BANDLIMITED = {
-    "default": "eb2ba8ba33c915114ecb1a578095fdb120cd8a59ea86aea01943536904046d82",
-    "vib_gliss": "d8f0f996f02901d4316f378637586de41d74d4699feb0c280c0eb21bf80a1405",
-    "paper": "7d46e2786b8410ca451e618cd9c8a31a94678eb2d5e9ac8deffad72bcdd6554c",
+    "default": "3f1b8d7ca644368ec3a531b82752bebe1a6a990852d4b5c41f1f5b381e8ed03a",
+    "vib_gliss": "9c8fc70a1967d0e577240687f5c2fa58238842e98b49fcca9a2c497f8a30e6f0",
+    "paper": "4a7f4cb8c2d80b9991595992659dca1ca51d92d4bbd66a67a177d2242de5f0c9",
 }
 
 

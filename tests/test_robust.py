@@ -141,7 +141,7 @@ def test_control_files_limited_decoded_and_checked(tmp_path):
     (lambda: simulate("exact", P, 1e12, dt=0.01), "at most"),
     (lambda: Voice("exact", P, dt=0.01, max_delay=float("nan")), "max_delay"),
     (lambda: Voice("exact", P, dt=0.01, max_delay=1e12), "max_delay"),
-    (lambda: Voice("exact", dict(P, beta=0.999), dt=1e-5), "delay lines"),
+    (lambda: Voice("exact", P, dt=2e-7), "delay lines"),
     (lambda: Voice("exact", P, dt=0.01).process(-1), "n (samples)"),
     (lambda: Voice("exact", P, dt=0.01).process(2.5), "n (samples)"),
     (lambda: Voice("exact", P, dt=0.01).set_state({"foo": 1}), "unknown state key"),
