@@ -631,7 +631,7 @@ def grid_section(p, grid, before=None):
       "r = 0.7, vc = 0.02. Bow forces: the middle of Schelleng's range (geometric mean of "
       "`experiments.schelleng_limits`) and mu = 0.8 at v0 = 0.1, a slower bow (v0 = 0.05), and "
       "double-slip points. Δ = exact - string in cents, where both are in the same regime"
-      + (" (`before`: the loss filters before issue 11, same grid)." if old else "."))
+      + (" (`before`: the delays at the damped speed w', before the undamped speed of issue 11 item 1, same grid)." if old else "."))
     p("")
     p(f"* Helmholtz points (string in Helmholtz motion, same regime): {s['helmholtz_n']}, |Δ| median "
       f"{s['helmholtz_median']:.2f}, worst {s['helmholtz_worst']:.2f} cents.")
