@@ -96,13 +96,9 @@ BLEP_MAX_LAG = 64    # samples: the longest lag the rings serve
 # rows of an exact voice's ``cells``: 0-5 the cached reconstructions of the two lines and the
 # bridge line's frontier, 6-7 the bridge line at the lagged output point, 8 scratch, then the
 # rings: columns 0-2 the sub-cell jumps (position, jump, kink) in order, columns 4-6 the jump,
-# kink and bend at each cell's left boundary (row CELL_RING + cell % BLEP_RING); then
-# (rows CELL_RECON + cell % BLEP_RING) each bridge-line cell's reconstruction as the
-# frontier made it, columns 0-6 as fill_cell's, 7 the cell's index + 1 (the lagged reader
-# takes it from there instead of reconstructing the cell a second time)
+# kink and bend at each cell's left boundary (row CELL_RING + cell % BLEP_RING)
 CELL_RING = 9
-CELL_RECON = CELL_RING + BLEP_RING
-CELL_ROWS = CELL_RECON + BLEP_RING
+CELL_ROWS = CELL_RING + BLEP_RING
 N_CIDX = 4
 
 
@@ -1018,7 +1014,7 @@ def exact_delays(xi, dt):
     O(beta^2): delays L / w' (the free modes' phase speed w') let a free corner recur at the
     string's period 2 / w', delays L w' (the speed 1 / w' of a wave of real frequency,
     kappa = w (w' - i beta)) put the loop's poles on the string's roots.  The two bracket
-    the bowed pitch (0.2..1.2 cents flat and 0.2..1.3 cents sharp of the 800-mode string at
+    the bowed pitch (0.2..1.2 cents flat and 0.4..1.3 cents sharp of the 800-mode string at
     beta = 0.03), and their geometric mean, the undamped speed, centres it (docs/engine.md,
     "The delays at O(beta^2)").  The losses keep a = beta x delay / w' on every line
     (loss_filters): with any of the three the loop's poles decay at the modal rate beta k pi.
@@ -1472,18 +1468,6 @@ def line_at(cells, q, th, right):
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
-def recorded_cell(cells, i, j):
-    """Copy the reconstruction of bridge-line cell i that blep_scan recorded into cells[j];
-    False when it is not (or no longer) in the ring."""
-    r = CELL_RECON + (i & (BLEP_RING - 1))
-    if cells[r, 7] != i + 1:
-        return False
-    for c in range(7):
-        cells[j, c] = cells[r, c]
-    return True
-
-
-@njit(cache=CACHE, _nrt=False, inline="always")
 def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx, slot):
     """The wave arriving at the bridge at the point p (line 2).  Two readers keep their two
     cells' reconstructions: slot 0 (cells[4:6], cidx[2]) at the bridge, slot 1 (cells[6:8],
@@ -1501,10 +1485,9 @@ def bridge_value(buf, taps, xi_, p, n, mask, cells, cidx, slot):
         if cidx[2 + slot] == i - 1:
             for c in range(10):
                 cells[j, c] = cells[j + 1, c]
-        elif slot == 0 or not recorded_cell(cells, i, j):
+        else:
             fill_cell(buf, L_YO, i, cells, j)
-        if slot == 0 or not recorded_cell(cells, i + 1, j + 1):
-            fill_cell(buf, L_YO, i + 1, cells, j + 1)
+        fill_cell(buf, L_YO, i + 1, cells, j + 1)
         cidx[2 + slot] = i
     return cell_value(cells[j, 0], cells[j, 1], cells[j, 2], cells[j, 3], cells[j, 4], cells[j, 5],
                       cells[j, 6], p - f0)
@@ -1592,10 +1575,6 @@ def blep_scan(buf, cells, cidx, xi_, mask, top, const):
     _, _, vr, sr, cr = cell_ends(cells, j)
     for c in range(c0, top + 1):
         j = frontier_row(buf, cells, cidx, c, mask)
-        rr = CELL_RECON + (c & (BLEP_RING - 1))
-        for k in range(7):
-            cells[rr, k] = cells[j, k]
-        cells[rr, 7] = c + 1
         vl, sl, v1, s1, c1 = cell_ends(cells, j)
         r = CELL_RING + (c & (BLEP_RING - 1))
         cells[r, 4] = vl - vr

@@ -175,7 +175,6 @@ class Voice:
         #: samples by which the bridge-force row lags the others (band-limited output only)
         self.latency = _latency(self.bandlimit, latency)
         self.bridge_mode = _bridge_mode(self.bridge_output, self.bandlimit)
-        p = self.params
         if model == "exact":
             if max_delay is None:
                 longest = 2.0 / self.dt            # the round trip (exact_delays)
