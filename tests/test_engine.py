@@ -595,7 +595,7 @@ def test_exact_kirchhoff_carrier_single_mode_is_the_duffing_oscillator():
 
 def test_exact_kirchhoff_carrier_pitch_rise_matches_the_modal_string():
     # bowed, Gamma = 1: the tension rises ~3.5 % and the note goes ~33 cents sharp;
-    # the pitch shift against Gamma = 0 of each model (measured: exact -33.85, modal -33.46 cents)
+    # the pitch shift against Gamma = 0 of each model (measured: exact -34.02, modal -33.46 cents)
     from bowsynth.reference import modal_string
     shifts = {}
     for Gamma in (0.0, 1.0):
