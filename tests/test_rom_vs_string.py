@@ -80,6 +80,18 @@ def test_exact_is_close_to_the_modal_string(mu, v0, beta, T, regime, dcents, dsl
         assert 0.0 < e["cents"] < (3.0 if mu <= 0.8 else 5.0)
 
 
+def test_exact_is_in_tune_with_the_string_at_heavy_damping():
+    """beta = 0.03, mu = 0.8 (Helmholtz motion, ~3.9 cents flat): the delays at the undamped
+    speed (``_kernels.exact_delays``) put `exact` within 0.2 cent of the string (measured
+    -0.18 at this resolution); with the free modes' speed w' it was +0.60 flat of it
+    (docs/engine.md, "The delays at O(beta^2)").  Bound 0.4 cent."""
+    e = _engine("exact", 0.8, 0.1, 0.03, 70.0)
+    m = _modal(0.8, 0.1, 0.03, 70.0)
+    assert e["regime"] == m["regime"] == "helmholtz"
+    assert abs(e["cents"] - m["cents"]) < 0.4, (e["cents"], m["cents"])
+    assert 3.0 < m["cents"] < 5.0 and abs(e["slip"] - m["slip"]) < 0.005
+
+
 def test_rom_is_a_flat_friction_oscillator():
     """At mu = 0.8, v0 = 0.1, beta = 0.01 the single-mode ROM plays one release per period (measured
     +71.4 cents, slip 0.453 at the end of a 600-unit run); the string plays Helmholtz motion
