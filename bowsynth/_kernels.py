@@ -53,7 +53,9 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 # exact model: integer state slots
 (XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOXB, XI_NBOXN,
  XI_REACHB, XI_REACHN, XI_WORK, XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX,
- XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL, XI_LEN) = range(23)
+ XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL, XI_HWB, XI_HWN, XI_SPEC, XI_LEN) = range(26)
+# (XI_HWB, XI_HWN: the highest cell of the bridge and nut lines a step has needed; cells
+#  filtered beyond it were filtered ahead, XI_SPEC = 1 allows that: exact_prepare)
 # (XI_WORK: operations spent in the loss fits (passivity grids, least squares), summed; see exact_tension)
 # (XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX: the fit table and the refit budget, see loss_update)
 # (XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL: the band-limited bridge output, see bridge_output)
@@ -512,19 +514,60 @@ def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     return max(kdone, k_hi)
 
 
+BOX_AHEAD = 64   # cells a line with boxes is filtered ahead of its need (exact_prepare)
+BOX_RUN = 8      # cells from which filtered_boxes_upto runs each box over the whole range
+
+
 @njit(cache=CACHE, _nrt=False, inline="always")
 def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     """Cells of line q: y[k] = sum_j h_j x[k - j] + sum_b height_b sum_{|i| <= r_b} x[k - i].
 
     The boxes (running sums of the cumulative row L_SB + q, O(1) each) carry
     the Poisson kernel's long 1/t^2 tail, which the |w| law of the modal
-    damping needs at the low harmonics.
+    damping needs at the low harmonics.  From BOX_RUN cells on (and once every box's
+    reach lies after cell 0), each box runs over the whole range in contiguous pieces
+    of the ring (the compiler vectorises them), adding to the cells in the same order
+    as the cell-by-cell loop: the same sums, bit for bit.
     """
     xrow = L_XB + q
     srow = L_SB + q
+    yrow = L_YB + q
     rrow = T_BOXR + 2 * q
     hrow = T_BOXH + 2 * q
-    for k in range(kdone + 1, k_hi + 1):
+    k0 = kdone + 1
+    nk = k_hi - kdone
+    if nk >= BOX_RUN and k0 - int(taps[rrow, nbox - 1]) - 1 >= 0:
+        size = mask + 1
+        x = buf[xrow]
+        sv = buf[srow]
+        y = buf[yrow]
+        for k in range(k0, k_hi + 1):
+            acc = 0.0
+            for j in range(-m, m + 1):
+                acc += taps[q, j + m] * x[(k - j) & mask]
+            y[k & mask] = acc
+        for b in range(nbox):
+            rr = taps[rrow, b]
+            r = int(rr)
+            fr = rr - r
+            h = taps[hrow, b]
+            i = 0
+            while i < nk:
+                oy = (k0 + i) & mask
+                oh = (k0 + i + r + 1) & mask
+                ol = (k0 + i - r) & mask
+                oe = (k0 + i - r - 1) & mask
+                seg = min(nk - i, size - oy, size - oh, size - ol, size - oe)
+                ys = y[oy:oy + seg]
+                sh = sv[oh:oh + seg]
+                sl = sv[ol:ol + seg]
+                xh = x[oh:oh + seg]
+                xl = x[oe:oe + seg]
+                for t in range(seg):
+                    ys[t] += h * (sh[t] - sl[t] + fr * (xh[t] + xl[t]))
+                i += seg
+        return k_hi
+    for k in range(k0, k_hi + 1):
         acc = 0.0
         for j in range(-m, m + 1):
             acc += taps[q, j + m] * buf[xrow, (k - j) & mask]
@@ -537,7 +580,7 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
             s_lo = buf[srow, lo & mask] if lo >= 0 else 0.0
             edge = buf[xrow, (k + r + 1) & mask] + buf[xrow, (k - r - 1) & mask]
             acc += taps[hrow, b] * (s_hi - s_lo + fr * edge)
-        buf[L_YB + q, k & mask] = acc
+        buf[yrow, k & mask] = acc
     return max(kdone, k_hi)
 
 
@@ -1227,6 +1270,8 @@ def loss_update(why, beta, om, dt, xi, db, dn, do, mmax, taps, xf, xi_, work, ft
     Only a voice with no usable entry at all is fitted at once.  Returns True when a
     fresh fit was made (it is stored in the table, fit_store).
     """
+    for q in range(2):                      # cells filtered ahead with the filters of before
+        xi_[XI_KB + q] = min(xi_[XI_KB + q], xi_[XI_HWB + q])
     budget = xi_[XI_GRANT] == 0
     wait = why == 1 and budget and filters_fit(xi_, db, dn, do)
     if wait and xi_[XI_PEND] == 1:
@@ -1334,12 +1379,27 @@ def fit_table_fill(keys, mmax, taps, xi_, work, ftab, fkey, fint):
 
 @njit(cache=CACHE, _nrt=False, inline="always")
 def exact_prepare(buf, taps, xi_, q, need, n, mask):
-    """Make the loss-filtered cells of line q available up to index ``need``."""
+    """Make the loss-filtered cells of line q available up to index ``need``.
+
+    A line with boxes is filtered ahead, up to BOX_AHEAD cells beyond the need where the
+    cells it reads are written (xi_[XI_SPEC]; not with the Kirchhoff-Carrier pump, which
+    changes written cells): filtered_boxes_upto then runs its boxes over contiguous runs of
+    cells.  The filter is what it would be at the step that first needs a cell, because a
+    change of the filters (loss_update) drops the cells filtered ahead (XI_HWB: the
+    highest cell needed so far); so the output is bit for bit the lazy one's."""
     if q < 2 and xi_[XI_NBOXB + q] > 0:
         m = xi_[XI_MB + q]
         reach = max(xi_[XI_REACHB + q], m)
-        xi_[XI_KB + q] = filtered_boxes_upto(buf, taps, q, m, xi_[XI_NBOXB + q],
-                                             min(need, n - 2 - reach), xi_[XI_KB + q], mask)
+        avail = n - 2 - reach
+        lazy = min(need, avail)
+        if lazy > xi_[XI_HWB + q]:
+            xi_[XI_HWB + q] = lazy
+        kd = xi_[XI_KB + q]
+        if lazy > kd:
+            hi = lazy
+            if xi_[XI_SPEC] == 1:
+                hi = max(lazy, min(avail, kd + BOX_AHEAD))
+            xi_[XI_KB + q] = filtered_boxes_upto(buf, taps, q, m, xi_[XI_NBOXB + q], hi, kd, mask)
         return
     xrow = L_XB if q != 1 else L_XN
     m = xi_[XI_MB + q]
@@ -1896,6 +1956,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
     cap = ev_t.shape[0]
     ne = ne0
     bps = work[W_BPS, :16]
+    xi_[XI_SPEC] = 1 if gamma_ == 0.0 else 0   # the Kirchhoff-Carrier pump changes written cells
     for s in range(s_begin, nsamp):
         n = xi_[XI_N]
         changed = n == 0 or xi_[XI_PEND] == 2 or controls_changed(ctrl, s, xf, XF_PREV)

@@ -81,6 +81,7 @@ def _exact_rest(xi, lag: int):
     discontinuity of the bridge line recorded, the band-limited output ``lag`` samples late."""
     xi[K.XI_BRANCH] = K.BRANCH_FREE
     xi[K.XI_KB:K.XI_KO + 1] = -1
+    xi[K.XI_HWB:K.XI_HWN + 1] = -1
     xi[K.XI_GRANT] = -1
     xi[K.XI_LAG] = lag
     xi[K.XI_FRONT] = NO_CELL
