@@ -824,8 +824,8 @@ def simulate(model: str, params, duration: float, *, dt: float,
         raise ParameterError(f"duration = {duration:g} is shorter than half a step (dt = {voice.dt:g})")
     t = np.arange(n) * voice.dt
     ctrl = _control_block(voice, controls, t)
-    if controls and ("dt" in controls or "beta" in controls) and model == "exact":
-        # size the delay lines for the smallest step and the largest damping
+    if controls and "dt" in controls and model == "exact":
+        # size the delay lines for the smallest step
         need = 2.0 / ctrl[K.C_DT].min()
         if need > voice.longest:
             voice = Voice(model, params, dt=dt, bridge_output=want_bridge, max_delay=need)
