@@ -855,13 +855,18 @@ def fit_line_gains(a, aq, theta1, taps, q, alone, xi_, work):
     function g* of the period 2 pi / theta1, is positive everywhere, so the target is
     reachable by a passive line.  Weighted least squares on the gains, each harmonic
     weighted by the inverse of its decay (the residual is the relative error of the decay
-    rate; floor 1e-3), DC 1e4, toward a prior: the core as line_loss made it and the rings
+    rate; floor 1e-3), toward a prior: the core as line_loss made it and the rings
     at the means of g* (aq continues its gains above N_FIT), so that what the harmonics
     leave free follows the same kernel at every step (results converge under step
     refinement; without it the free directions were rounding noise); fit_attempt.  The
     smallest of FIT_RIDGES that leaves the line passive (kernel_is_passive) is found by
     bisection; then DC exactly 1 (the widest box takes the last ~1e-8).  A harmonic at
-    which the other line alone is already as lossy as the target is left out.  Harmonics
+    which the other line alone is already as lossy as the target is left out; that test
+    also drops DC (k = 0, weight 1e4 otherwise) whenever the other line's DC gain rounds to
+    at most 1: always in the short line's own fit, in the long line's by the last bit.  The
+    results are validated as they are; weighting DC in every fit moved the multiple-slip
+    pitch at beta 0.03 by up to 1.3 cents (and with integer ring edges it is needed: the
+    fit without DC then left DC 1.3 at beta 0.0005).  Harmonics
     beyond N_FIT keep what the fit leaves (benchmarks/loss_filter.py).  Returns False when
     no ridge gives a passive filter (the caller then keeps the line's own kernel).
     """
