@@ -1276,7 +1276,8 @@ def loss_update(why, beta, om, dt, xi, db, dn, do, mmax, taps, xf, xi_, work, ft
     fresh fit was made (it is stored in the table, fit_store).
     """
     for q in range(2):                      # cells filtered ahead with the filters of before
-        xi_[XI_KB + q] = min(xi_[XI_KB + q], xi_[XI_HWB + q])
+        if xi_[XI_NBOXB + q] > 0:           # (only lines with boxes are filtered ahead)
+            xi_[XI_KB + q] = min(xi_[XI_KB + q], xi_[XI_HWB + q])
     budget = xi_[XI_GRANT] == 0
     wait = why == 1 and budget and filters_fit(xi_, db, dn, do)
     if wait and xi_[XI_PEND] == 1:
