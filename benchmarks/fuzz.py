@@ -38,6 +38,7 @@ from mutate import (CONTROL_JSON, CONTROL_TOML, PRESETS, check_control_file,  # 
 
 from bowsynth.cli import main as cli_main  # noqa: E402
 from bowsynth.engine import Voice, simulate  # noqa: E402
+from bowsynth.warmup import warmup  # noqa: E402
 from bowsynth.errors import BowsynthError  # noqa: E402
 
 HOSTILE = [10 ** 400, -10 ** 400, float("nan"), float("inf"), -float("inf"), 1e-308, 5e-324,
@@ -225,6 +226,10 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=60.0, help="seconds before a case is a hang")
     ap.add_argument("--only", choices=sorted(FAMILIES), action="append")
     a = ap.parse_args(argv)
+    # compile (or load from numba's cache) every kernel before any case's clock starts: a cold
+    # cache takes minutes, which a case's --timeout would report as a hang
+    print("warming the kernels ...", flush=True)
+    warmup()
     signal.signal(signal.SIGALRM, _alarm)
     failures = []
     report = {}

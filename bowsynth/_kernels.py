@@ -860,13 +860,13 @@ def fit_line_gains(a, aq, theta1, taps, q, alone, xi_, work):
     leave free follows the same kernel at every step (results converge under step
     refinement; without it the free directions were rounding noise); fit_attempt.  The
     smallest of FIT_RIDGES that leaves the line passive (kernel_is_passive) is found by
-    bisection; then DC exactly 1 (the widest box takes the last ~1e-8).  A harmonic at
-    which the other line alone is already as lossy as the target is left out; that test
-    also drops DC (k = 0, weight 1e4 otherwise) whenever the other line's DC gain rounds to
-    at most 1: always in the short line's own fit, in the long line's by the last bit.  The
-    results are validated as they are; weighting DC in every fit moved the multiple-slip
-    pitch at beta 0.03 by up to 1.3 cents (and with integer ring edges it is needed: the
-    fit without DC then left DC 1.3 at beta 0.0005).  Harmonics
+    bisection; then DC exactly 1 (the widest box takes the last ~1e-8).  DC (k = 0) is not
+    in the fit, nor is a harmonic at which the other line alone is already as lossy as the
+    target.  (Until 2026-12 DC was left out by that second test whenever the other line's DC
+    gain rounded to at most 1: always in the short line's own fit, in the long line's by the
+    last bit; weighting DC in every fit moved the multiple-slip pitch at beta 0.03 by up to
+    1.3 cents, and with integer ring edges it was needed: the fit without DC then left DC
+    1.3 at beta 0.0005.)  Harmonics
     beyond N_FIT keep what the fit leaves (benchmarks/loss_filter.py).  Returns False when
     no ridge gives a passive filter (the caller then keeps the line's own kernel).
     """
@@ -894,14 +894,15 @@ def fit_line_gains(a, aq, theta1, taps, q, alone, xi_, work):
         for b in range(nb):
             A[k, b + 1] = ring_gain(taps, q, b, th)
         target = math.exp(-a * th)
-        if abs(gb) <= target:
-            # the short line alone is already as lossy as the round trip (its staircase's
-            # leakage at a heavily damped high harmonic): no passive gain of line q meets it
+        if k == 0 or abs(gb) <= target:
+            # DC: made exactly 1 after the fit (the widest box); else the other line alone is
+            # already as lossy as the round trip (its staircase's leakage at a heavily damped
+            # high harmonic): no passive gain of line q meets it
             r[k] = 0.0
             wt[k] = 0.0
         else:
             r[k] = target / gb
-            wt[k] = 1e4 if k == 0 else 1.0 / max(abs(r[k]) * a * th, 1e-3)
+            wt[k] = 1.0 / max(abs(r[k]) * a * th, 1e-3)
     # the prior: the core as it is, the rings at the means of the periodic kernel g* whose
     # Fourier coefficients are the targets (k < kf; above, line q's own Poisson gains
     # continued from the last fitted harmonic)
