@@ -5,7 +5,9 @@ Every point is bowed from rest at constant controls and measured in the window [
 the regime, the pitch in cents against the string's nominal period 2 / sqrt(1 - beta^2), the
 slip fraction.  ``exact`` runs at the audio step dt = 2*220/48000; the reference is
 ``bowsynth.reference.modal_string`` with N = 800 modes, dt = 1/4000 (``--check`` adds N = 1600,
-dt = 1/8000 at a few points: the reference's own uncertainty).
+dt = 1/8000 at a few points: the reference's own uncertainty; benchmarks/reference_convergence.py
+refines it further and extrapolates: at beta = 0.03 the N = 800 string is itself up to ~0.8
+cent from its limit).
 
 The grid: xi in {0.08, 0.13, 0.2, 0.3, 0.4} x beta in {0.003, 0.01, 0.03} x three
 velocity-weakening laws (hyperbolic r = 0.5, vc = 0.05; exponential r = 0.3, vc = 0.1;
