@@ -38,8 +38,8 @@ from mutate import (CONTROL_JSON, CONTROL_TOML, PRESETS, check_control_file,  # 
 
 from bowsynth.cli import main as cli_main  # noqa: E402
 from bowsynth.engine import Voice, simulate  # noqa: E402
-from bowsynth.warmup import warmup  # noqa: E402
 from bowsynth.errors import BowsynthError  # noqa: E402
+from bowsynth.warmup import warmup  # noqa: E402
 
 HOSTILE = [10 ** 400, -10 ** 400, float("nan"), float("inf"), -float("inf"), 1e-308, 5e-324,
            -5e-324, 0, 0.0, -1, 1, 2, 1e308, True, None, "0.1", "", [0.1], {"a": 1}, b"x",

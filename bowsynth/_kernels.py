@@ -862,7 +862,7 @@ def fit_line_gains(a, aq, theta1, taps, q, alone, xi_, work):
     smallest of FIT_RIDGES that leaves the line passive (kernel_is_passive) is found by
     bisection; then DC exactly 1 (the widest box takes the last ~1e-8).  DC (k = 0) is not
     in the fit, nor is a harmonic at which the other line alone is already as lossy as the
-    target.  (Until 2026-12 DC was left out by that second test whenever the other line's DC
+    target.  (Before 2026-12-16 DC was left out by that second test whenever the other line's DC
     gain rounded to at most 1: always in the short line's own fit, in the long line's by the
     last bit; weighting DC in every fit moved the multiple-slip pitch at beta 0.03 by up to
     1.3 cents, and with integer ring edges it was needed: the fit without DC then left DC
