@@ -17,6 +17,7 @@ motion) and mu = 0.8 (double and multiple slip at the small xi); a slower bow (v
 hyperbolic, beta = 0.01) at every xi; and five more double-slip points.
 
 Usage: PYTHONPATH=. python3 benchmarks/exact_grid.py [--quick] [--check] [--json F] [--jobs N]
+           [--reuse-modal F]  (F: an earlier --json of the same points: exact only, ~2 min)
 Prints one line per point and the summary; ``--json`` keeps the rows (rom_vs_string.py
 --grid F puts them into docs/rom-vs-string.md).
 """
@@ -78,23 +79,28 @@ def _figures(a):
             if k in a}
 
 
+def measure_exact(pt):
+    """exact at one point: (its figures, seconds)."""
+    mu, v0, xi, beta, law = pt
+    tic = time.perf_counter()
+    r = simulate("exact", dict(mu=mu, v0=v0, xi=xi, beta=beta, Gamma=0.0, friction=LAWS[law]), T, dt=DT,
+                 outputs=["bridge_force"])
+    t, k = events_of(r)
+    return _figures(analyse_events(t, k, beta, T, T - W)), time.perf_counter() - tic
+
+
 def measure(pt, modal=REF):
     """exact and the modal string at one point: a dict of their figures."""
     mu, v0, xi, beta, law = pt
     fr = LAWS[law]
-    tic = time.perf_counter()
-    r = simulate("exact", dict(mu=mu, v0=v0, xi=xi, beta=beta, Gamma=0.0, friction=fr), T, dt=DT,
-                 outputs=["bridge_force"])
-    t, k = events_of(r)
-    e = analyse_events(t, k, beta, T, T - W)
-    te = time.perf_counter() - tic
+    e, te = measure_exact(pt)
     tic = time.perf_counter()
     m = modal_string(mu, v0, xi, beta=beta, friction=fr, n_modes=modal[0], dt=modal[1], duration=T,
                      output_every=50)
     t, k = events_of(m)
     t, k, _ = debounce(t, k, 4.0 / modal[0])
     ma = analyse_events(t, k, beta, T, T - W)
-    return dict(mu=mu, v0=v0, xi=xi, beta=beta, law=law, exact=_figures(e), modal=_figures(ma),
+    return dict(mu=mu, v0=v0, xi=xi, beta=beta, law=law, exact=e, modal=_figures(ma),
                 modal_n=modal[0], t_exact=te, t_modal=time.perf_counter() - tic)
 
 
@@ -137,14 +143,24 @@ def main(argv=None):
     ap.add_argument("--check", action="store_true", help="also N = 1600 at a few points")
     ap.add_argument("--json", default=None, help="write the rows here")
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--reuse-modal", default=None, metavar="JSON",
+                    help="take the modal string's figures from this earlier --json (same points): exact only")
     args = ap.parse_args(argv)
     pts = grid(args.quick)
     tic = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(args.jobs) as ex:
-        for row in ex.map(measure, pts):
-            rows.append(row)
-            print(line(row), flush=True)
+        if args.reuse_modal:
+            old = json.load(open(args.reuse_modal))
+            assert tuple(old["ref"]) == REF and [tuple(r[k] for k in ("mu", "v0", "xi", "beta", "law"))
+                                                 for r in old["rows"]] == pts
+            for r, (e, te) in zip(old["rows"], ex.map(measure_exact, pts)):
+                rows.append(dict(r, exact=e, t_exact=te))
+                print(line(rows[-1]), flush=True)
+        else:
+            for row in ex.map(measure, pts):
+                rows.append(row)
+                print(line(row), flush=True)
     check = []
     if args.check:
         for pt in [p for p in pts if p[3] == 0.03 and p[0] == 0.8][:3] + pts[-5:-3]:

@@ -17,6 +17,7 @@ json.  A point whose finer levels change regime gets no limit.
 
 Usage: PYTHONPATH=. python3 benchmarks/reference_convergence.py [--beta 0.03] [--regime R] [--jobs 2]
            [--grid benchmarks/results_exact_grid.json] [--json OUT]
+       PYTHONPATH=. python3 benchmarks/reference_convergence.py --reexact OUT   (exact only, seconds)
 (about 2 minutes per point at N = 3200.)
 """
 import argparse
@@ -27,7 +28,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from bowsynth.analysis import analyse_events, debounce, events_of
 from bowsynth.reference import modal_string
-from exact_grid import LAWS, T, W, dcents
+from exact_grid import LAWS, T, W, dcents, measure_exact
 
 LEVELS = ((1600, 1.0 / 8000), (3200, 1.0 / 16000))   # after the grid's (800, 1/4000)
 
@@ -71,6 +72,33 @@ def _row(r, level1, level2):
                 d800=dcents(r), dlimit=e - lim if ok else math.nan, seconds=t1 + t2)
 
 
+def summary(out):
+    d8 = [abs(o["d800"]) for o in out if not math.isnan(o["d800"])]
+    dl = [abs(o["dlimit"]) for o in out if not math.isnan(o["dlimit"])]
+    return dict(n=len(out), worst_d800=max(d8), worst_dlimit=max(dl), within_02_d800=sum(x <= 0.2 for x in d8),
+                within_02_dlimit=sum(x <= 0.2 for x in dl),
+                reference_spread=max(abs(o["n800"] - o["limit"]) for o in out if not math.isnan(o["limit"])))
+
+
+def reexact(path, jobs):
+    """Rerun exact at the points of an earlier --json (the modal levels kept) and rewrite it."""
+    data = json.load(open(path))
+    rows = data["rows"]
+    with ProcessPoolExecutor(jobs) as ex:
+        figs = list(ex.map(measure_exact, [(r["mu"], r["v0"], r["xi"], r["beta"], r["law"]) for r in rows]))
+    for r, (e, _) in zip(rows, figs):
+        same = e["regime"] == data["regime"]
+        r["exact"] = e["cents"]
+        r["d800"] = e["cents"] - r["n800"] if same else math.nan
+        r["dlimit"] = e["cents"] - r["limit"] if same else math.nan
+        print(f"{r['mu']:<7} {r['xi']:<5} {r['beta']:<6} {r['law']:<13} exact {e['cents']:+8.3f} "
+              f"{e['regime']:<11} d800 {r['d800']:+.3f} dlimit {r['dlimit']:+.3f}", flush=True)
+    data["summary"] = summary(rows)
+    print(json.dumps(data["summary"]))
+    with open(path, "w") as fh:
+        json.dump(data, fh, indent=1)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--beta", type=float, action="append", help="damping(s) of the points (default 0.03)")
@@ -79,7 +107,11 @@ def main(argv=None):
     ap.add_argument("--grid", default="benchmarks/results_exact_grid.json")
     ap.add_argument("--json", default=None)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--reexact", default=None, metavar="JSON",
+                    help="rerun only exact at the points of this earlier --json and rewrite it")
     args = ap.parse_args(argv)
+    if args.reexact:
+        return reexact(args.reexact, args.jobs)
     betas = args.beta or [0.03]
     grid = json.load(open(args.grid))
     assert tuple(grid["ref"]) == (800, 1.0 / 4000)
@@ -93,11 +125,7 @@ def main(argv=None):
         res = ex.map(modal_cents, jobs)
         for r in rows:
             out.append(_row(r, next(res), next(res)))
-    d8 = [abs(o["d800"]) for o in out]
-    dl = [abs(o["dlimit"]) for o in out if not math.isnan(o["dlimit"])]
-    s = dict(n=len(out), worst_d800=max(d8), worst_dlimit=max(dl), within_02_d800=sum(x <= 0.2 for x in d8),
-             within_02_dlimit=sum(x <= 0.2 for x in dl),
-             reference_spread=max(abs(o["n800"] - o["limit"]) for o in out if not math.isnan(o["limit"])))
+    s = summary(out)
     print(json.dumps(s))
     if args.json:
         with open(args.json, "w") as fh:

@@ -22,6 +22,8 @@ Not bounded here: `exact`'s static bridge offset (in the doc), and the point
 mu = 0.8, v0 = 0.05, where both models need more than 100 time units to
 settle (the benchmark: exact +4.13, string +4.02 cents at t = 240).
 """
+import math
+
 import pytest
 
 from bowsynth.analysis import analyse_events, debounce, events_of
@@ -80,16 +82,34 @@ def test_exact_is_close_to_the_modal_string(mu, v0, beta, T, regime, dcents, dsl
         assert 0.0 < e["cents"] < (3.0 if mu <= 0.8 else 5.0)
 
 
+def _modal_limit(mu, v0, beta, T):
+    """The modal string refined at fixed N dt = 0.2 (N = 400, 800, 1600) and extrapolated
+    (Richardson with the observed order, as benchmarks/reference_convergence.py): its pitch
+    in cents, its slip at N = 1600 and the three regimes."""
+    levels = []
+    for n in (400, 800, 1600):
+        r = modal_string(mu, v0, XI, beta=beta, friction=HYP, n_modes=n, dt=0.2 / n, duration=T,
+                         output_every=50)
+        t, k = events_of(r)
+        t, k, _ = debounce(t, k, 4.0 / n)
+        levels.append(analyse_events(t, k, beta, T, T - 20.0))
+    c0, c1, c2 = (a["cents"] for a in levels)
+    p = min(2.0, max(0.5, math.log2((c0 - c1) / (c1 - c2)))) if (c0 - c1) * (c1 - c2) > 0 else 1.0
+    return c2 - (c1 - c2) / (2.0 ** p - 1.0), levels[-1]["slip"], [a["regime"] for a in levels]
+
+
 def test_exact_is_in_tune_with_the_string_at_heavy_damping():
-    """beta = 0.03, mu = 0.8 (Helmholtz motion, ~3.9 cents flat): the delays at the undamped
-    speed (``_kernels.exact_delays``) put `exact` within 0.2 cent of the string (measured
-    -0.18 at this resolution); with the free modes' speed w' it was +0.60 flat of it
-    (docs/engine.md, "The delays at O(beta^2)").  Bound 0.4 cent."""
+    """beta = 0.03, mu = 0.8 (Helmholtz motion, ~3.6 cents flat) against the modal string
+    refined to its limit (N = 400 .. 1600: 3.94, 3.74, 3.66 cents; limit 3.63; the 400-mode
+    string alone is 0.3 cent flat of it): the delays at the undamped speed
+    (``_kernels.exact_delays``) put `exact` at +0.13 cent of it, the free modes' speed w' at
+    +0.91, the speed w'^(-1/2) at -0.27 (docs/engine.md, "The delays at O(beta^2)").  Bound
+    0.4 cent."""
     e = _engine("exact", 0.8, 0.1, 0.03, 70.0)
-    m = _modal(0.8, 0.1, 0.03, 70.0)
-    assert e["regime"] == m["regime"] == "helmholtz"
-    assert abs(e["cents"] - m["cents"]) < 0.4, (e["cents"], m["cents"])
-    assert 3.0 < m["cents"] < 5.0 and abs(e["slip"] - m["slip"]) < 0.005
+    limit, slip, regimes = _modal_limit(0.8, 0.1, 0.03, 70.0)
+    assert e["regime"] == "helmholtz" and regimes == ["helmholtz"] * 3
+    assert abs(e["cents"] - limit) < 0.4, (e["cents"], limit)
+    assert 3.0 < limit < 5.0 and abs(e["slip"] - slip) < 0.005
 
 
 def test_rom_is_a_flat_friction_oscillator():
