@@ -101,9 +101,12 @@ def _env():
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_during_the_render_leaves_nothing(tmp_path, sig, code):
+    # the child gets SIGINT's default disposition, as from a shell: a test run started in the
+    # background (SIGINT ignored, which children inherit) would otherwise send it in vain
     p = subprocess.Popen([sys.executable, "-m", "bowsynth.cli", "render", "--duration", "60",
                           "--out", str(tmp_path / "long.wav")], cwd=tmp_path, env=_env(),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and not any(tmp_path.iterdir()):   # the spool exists: rendering
         time.sleep(0.05)
