@@ -89,19 +89,24 @@ def measure_exact(pt):
     return _figures(analyse_events(t, k, beta, T, T - W)), time.perf_counter() - tic
 
 
-def measure(pt, modal=REF):
-    """exact and the modal string at one point: a dict of their figures."""
+def measure_modal(pt, modal=REF):
+    """The modal string with (N, dt) = ``modal`` at one point: (analyse_events' dict, seconds)."""
     mu, v0, xi, beta, law = pt
-    fr = LAWS[law]
-    e, te = measure_exact(pt)
     tic = time.perf_counter()
-    m = modal_string(mu, v0, xi, beta=beta, friction=fr, n_modes=modal[0], dt=modal[1], duration=T,
+    m = modal_string(mu, v0, xi, beta=beta, friction=LAWS[law], n_modes=modal[0], dt=modal[1], duration=T,
                      output_every=50)
     t, k = events_of(m)
     t, k, _ = debounce(t, k, 4.0 / modal[0])
-    ma = analyse_events(t, k, beta, T, T - W)
+    return analyse_events(t, k, beta, T, T - W), time.perf_counter() - tic
+
+
+def measure(pt, modal=REF):
+    """exact and the modal string at one point: a dict of their figures."""
+    mu, v0, xi, beta, law = pt
+    e, te = measure_exact(pt)
+    ma, tm = measure_modal(pt, modal)
     return dict(mu=mu, v0=v0, xi=xi, beta=beta, law=law, exact=e, modal=_figures(ma),
-                modal_n=modal[0], t_exact=te, t_modal=time.perf_counter() - tic)
+                modal_n=modal[0], t_exact=te, t_modal=tm)
 
 
 def label(a):

@@ -23,26 +23,18 @@ Usage: PYTHONPATH=. python3 benchmarks/reference_convergence.py [--beta 0.03] [-
 import argparse
 import json
 import math
-import time
 from concurrent.futures import ProcessPoolExecutor
 
-from bowsynth.analysis import analyse_events, debounce, events_of
-from bowsynth.reference import modal_string
-from exact_grid import LAWS, T, W, dcents, measure_exact
+from exact_grid import dcents, measure_exact, measure_modal
 
 LEVELS = ((1600, 1.0 / 8000), (3200, 1.0 / 16000))   # after the grid's (800, 1/4000)
 
 
 def modal_cents(args):
-    row, (n, dt) = args
-    fr = LAWS[row["law"]]
-    tic = time.perf_counter()
-    m = modal_string(row["mu"], row["v0"], row["xi"], beta=row["beta"], friction=fr, n_modes=n, dt=dt,
-                     duration=T, output_every=50)
-    t, k = events_of(m)
-    t, k, _ = debounce(t, k, 4.0 / n)
-    a = analyse_events(t, k, row["beta"], T, T - W)
-    return (a["regime"], a.get("k"), a.get("m")), float(a["cents"]), time.perf_counter() - tic
+    """The modal string at one level: ((regime, k, m), cents, seconds)."""
+    row, level = args
+    a, sec = measure_modal((row["mu"], row["v0"], row["xi"], row["beta"], row["law"]), level)
+    return (a["regime"], a.get("k"), a.get("m")), float(a["cents"]), sec
 
 
 def extrapolate(p0, p1, p2):

@@ -531,21 +531,22 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     """
     xrow = L_XB + q
     srow = L_SB + q
-    yrow = L_YB + q
     rrow = T_BOXR + 2 * q
     hrow = T_BOXH + 2 * q
     k0 = kdone + 1
     nk = k_hi - kdone
+    if nk <= 0:
+        return kdone
+    x = buf[xrow]
+    sv = buf[srow]
+    y = buf[L_YB + q]
+    for k in range(k0, k_hi + 1):                  # the core taps
+        acc = 0.0
+        for j in range(-m, m + 1):
+            acc += taps[q, j + m] * x[(k - j) & mask]
+        y[k & mask] = acc
     if nk >= BOX_RUN and k0 - int(taps[rrow, nbox - 1]) - 1 >= 0:
         size = mask + 1
-        x = buf[xrow]
-        sv = buf[srow]
-        y = buf[yrow]
-        for k in range(k0, k_hi + 1):
-            acc = 0.0
-            for j in range(-m, m + 1):
-                acc += taps[q, j + m] * x[(k - j) & mask]
-            y[k & mask] = acc
         for b in range(nbox):
             rr = taps[rrow, b]
             r = int(rr)
@@ -567,21 +568,18 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
                     ys[t] += h * (sh[t] - sl[t] + fr * (xh[t] + xl[t]))
                 i += seg
         return k_hi
-    for k in range(k0, k_hi + 1):
-        acc = 0.0
-        for j in range(-m, m + 1):
-            acc += taps[q, j + m] * buf[xrow, (k - j) & mask]
+    for k in range(k0, k_hi + 1):                  # the boxes cell by cell (cells before 0: none)
+        acc = y[k & mask]
         for b in range(nbox):
             rr = taps[rrow, b]
             r = int(rr)
             fr = rr - r
             lo = k - r
-            s_hi = buf[srow, (k + r + 1) & mask]
-            s_lo = buf[srow, lo & mask] if lo >= 0 else 0.0
-            edge = buf[xrow, (k + r + 1) & mask] + buf[xrow, (k - r - 1) & mask]
-            acc += taps[hrow, b] * (s_hi - s_lo + fr * edge)
-        buf[yrow, k & mask] = acc
-    return max(kdone, k_hi)
+            s_lo = sv[lo & mask] if lo >= 0 else 0.0
+            edge = x[(k + r + 1) & mask] + x[(k - r - 1) & mask]
+            acc += taps[hrow, b] * (sv[(k + r + 1) & mask] - s_lo + fr * edge)
+        y[k & mask] = acc
+    return k_hi
 
 
 @njit(cache=CACHE, _nrt=False)
