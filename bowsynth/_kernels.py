@@ -817,7 +817,9 @@ W_A = 0
 W_M = W_A + N_FIT
 W_R, W_WT, W_RHS, W_X, W_X0, W_SC, W_BPS, W_PASS = (W_M + W_LS + k for k in range(8))
 # (W_PASS: 8 rows of per-box rotation state for passive_on_grid)
-W_SHAPE = (W_PASS + 8, W_LS)
+W_BLEP = W_PASS + 8   # the band-limited output's interpolated taps (blep_weights)
+BLEP_COL = 2          # their first column (0, 1: valid flag, phase)
+W_SHAPE = (W_BLEP + 1, W_LS)
 LOSS_REFIT = 1e-2   # relative change of beta, xi, 1 - xi or dt that refits the loss filters
 
 
@@ -1656,15 +1658,15 @@ def blep_scan(buf, cells, cidx, xi_, mask, top, const):
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
-def blep_sum(cells, xi_, x):
-    """The band-limiting corrections at the point x: for every discontinuity of the bridge
-    line within BLEP_W of x, its jump x (H - step) + kink x (Q - ramp) + bend x (the half
-    parabola's residual), H and Q the band-limited step and ramp (BLEP_TAB).  The cell
-    boundaries lie at integers, so their 2 W taps share one interpolation weight
-    (BLEP_TAPS); the sub-cell jumps are interpolated one by one and older ones leave
-    their ring."""
-    f0 = math.floor(x)
-    t = (x - f0) * BLEP_P
+def blep_weights(work, t):
+    """The 2 W taps of the cell-boundary corrections at the sub-sample phase t (in table
+    nodes, 0 <= t < BLEP_P) for the jump, the kink and the bend (work[W_BLEP], columns
+    BLEP_COL + 0, 1, 2 x 2 W), interpolated from BLEP_TAPS.  They depend on t alone, so
+    they are kept with t (columns 0, 1: valid flag, t) and recomputed only when the phase
+    changes (a delay change); the same products as before, so bit for bit the same sums."""
+    row = work[W_BLEP]
+    if row[0] == 1.0 and row[1] == t:
+        return row
     q = min(int(t), BLEP_P - 1)
     s = t - q
     s2 = s * s
@@ -1673,18 +1675,36 @@ def blep_sum(cells, xi_, x):
     w1 = 3.0 * s2 - 2.0 * s3
     d0 = (s3 - 2.0 * s2 + s) / BLEP_P
     d1 = (s3 - s2) / BLEP_P
+    for j in range(2 * BLEP_W):
+        row[BLEP_COL + j] = (w0 * BLEP_TAPS[0, q, j] + w1 * BLEP_TAPS[0, q + 1, j]
+                             + d0 * BLEP_TAPS[1, q, j] + d1 * BLEP_TAPS[1, q + 1, j])
+        row[BLEP_COL + 2 * BLEP_W + j] = (w0 * BLEP_TAPS[2, q, j] + w1 * BLEP_TAPS[2, q + 1, j]
+                                          + d0 * BLEP_TAPS[0, q, j] + d1 * BLEP_TAPS[0, q + 1, j])
+        row[BLEP_COL + 4 * BLEP_W + j] = (w0 * BLEP_TAPS[3, q, j] + w1 * BLEP_TAPS[3, q + 1, j]
+                                          + d0 * BLEP_TAPS[4, q, j] + d1 * BLEP_TAPS[4, q + 1, j])
+    row[0] = 1.0
+    row[1] = t
+    return row
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def blep_sum(cells, xi_, work, x):
+    """The band-limiting corrections at the point x: for every discontinuity of the bridge
+    line within BLEP_W of x, its jump x (H - step) + kink x (Q - ramp) + bend x (the half
+    parabola's residual), H and Q the band-limited step and ramp (BLEP_TAB).  The cell
+    boundaries lie at integers, so their 2 W taps share one interpolation weight
+    (blep_weights); the sub-cell jumps are interpolated one by one and older ones leave
+    their ring."""
+    f0 = math.floor(x)
+    wt = blep_weights(work, (x - f0) * BLEP_P)
     front = xi_[XI_FRONT]
     cb = int(f0) - BLEP_W + 1
     acc = 0.0
     # the taps whose cells are recorded and still in the ring
     for j in range(max(0, front - BLEP_RING + 1 - cb), min(2 * BLEP_W, front - cb + 1)):
         r = CELL_RING + ((cb + j) & (BLEP_RING - 1))
-        acc += (cells[r, 4] * (w0 * BLEP_TAPS[0, q, j] + w1 * BLEP_TAPS[0, q + 1, j]
-                               + d0 * BLEP_TAPS[1, q, j] + d1 * BLEP_TAPS[1, q + 1, j])
-                + cells[r, 5] * (w0 * BLEP_TAPS[2, q, j] + w1 * BLEP_TAPS[2, q + 1, j]
-                                 + d0 * BLEP_TAPS[0, q, j] + d1 * BLEP_TAPS[0, q + 1, j])
-                + cells[r, 6] * (w0 * BLEP_TAPS[3, q, j] + w1 * BLEP_TAPS[3, q + 1, j]
-                                 + d0 * BLEP_TAPS[4, q, j] + d1 * BLEP_TAPS[4, q + 1, j]))
+        acc += (cells[r, 4] * wt[BLEP_COL + j] + cells[r, 5] * wt[BLEP_COL + 2 * BLEP_W + j]
+                + cells[r, 6] * wt[BLEP_COL + 4 * BLEP_W + j])
     h = xi_[XI_JHEAD]
     e1 = xi_[XI_JTAIL]
     while h < e1 and cells[CELL_RING + (h & (BLEP_RING - 1)), 0] <= x - BLEP_W:
@@ -1703,7 +1723,7 @@ def blep_sum(cells, xi_, x):
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
-def bridge_output(mode, buf, taps, xi_, p, n, mask, cells, cidx, const):
+def bridge_output(mode, buf, taps, xi_, p, n, mask, cells, cidx, const, work):
     """The wave arriving at the bridge for the output: its point value at p (BRIDGE_POINT),
     or (BRIDGE_BLEP) band-limited at the lagged point p - lag, lag >= BLEP_W samples: the
     reconstruction's point value there plus, for every jump and kink of it within BLEP_W, the
@@ -1724,7 +1744,7 @@ def bridge_output(mode, buf, taps, xi_, p, n, mask, cells, cidx, const):
         if p >= -4.0:                     # (bridge_value has reconstructed the frontier cell)
             blep_scan(buf, cells, cidx, xi_, mask, cidx[2] + 1, False)
         f = bridge_value(buf, taps, xi_, x, n, mask, cells, cidx, 1)
-    return f + blep_sum(cells, xi_, x)
+    return f + blep_sum(cells, xi_, work, x)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -2049,7 +2069,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                     out[1, s] = lam_first
                     if bridge != BRIDGE_OFF:
                         out[2, s] = 2.0 * cfac * bridge_output(bridge, buf, taps, xi_, n - xf[XF_DO], n,
-                                                               mask, cells, cidx, False)
+                                                               mask, cells, cidx, False, work)
                     end_step(buf, xf, xi_, n, mask, -mn + d * lam_int, -mb + d * lam_int, t0 + dts)
                     continue
         bps[nbp] = 1.0
@@ -2155,7 +2175,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
         out[1, s] = lam_first
         if bridge != BRIDGE_OFF:
             out[2, s] = 2.0 * cfac * bridge_output(bridge, buf, taps, xi_, n - xf[XF_DO], n, mask,
-                                                   cells, cidx, const)
+                                                   cells, cidx, const, work)
         end_step(buf, xf, xi_, n, mask, -mn + d * lam_int, -mb + d * lam_int, t0 + dts)
     return ne
 
@@ -3267,20 +3287,44 @@ def bank_process(ctrl, nsamp, active, begin, law, ne, out, ev_t, ev_k, ev_lb, ev
 
 @njit(cache=CACHE, _nrt=False)
 def control_bounds(ctrl, i0, n, lo, hi):
-    """Row-wise minimum and maximum of ctrl[:, i0:n] (both NaN where a row holds a NaN)."""
+    """Row-wise minimum and maximum of ctrl[:, i0:n] (both NaN where a row holds a NaN).
+
+    Four interleaved running minima and maxima and a NaN count without a branch: the
+    comparisons of one sample do not wait for the previous one's (this pass over every
+    control sample was 7 % of a steady voice's time with one chain and a branch)."""
     for k in range(ctrl.shape[0]):
-        a = math.inf
-        b = -math.inf
-        for i in range(i0, n):
-            x = ctrl[k, i]
-            if x != x:
-                a = x
-                b = x
-                break
-            a = min(a, x)
-            b = max(b, x)
-        lo[k] = a
-        hi[k] = b
+        row = ctrl[k]
+        a0 = a1 = a2 = a3 = math.inf
+        b0 = b1 = b2 = b3 = -math.inf
+        bad = 0
+        i = i0
+        while i + 4 <= n:
+            x0 = row[i]
+            x1 = row[i + 1]
+            x2 = row[i + 2]
+            x3 = row[i + 3]
+            a0 = x0 if x0 < a0 else a0
+            a1 = x1 if x1 < a1 else a1
+            a2 = x2 if x2 < a2 else a2
+            a3 = x3 if x3 < a3 else a3
+            b0 = x0 if x0 > b0 else b0
+            b1 = x1 if x1 > b1 else b1
+            b2 = x2 if x2 > b2 else b2
+            b3 = x3 if x3 > b3 else b3
+            bad += (x0 != x0) + (x1 != x1) + (x2 != x2) + (x3 != x3)
+            i += 4
+        while i < n:
+            x0 = row[i]
+            a0 = x0 if x0 < a0 else a0
+            b0 = x0 if x0 > b0 else b0
+            bad += x0 != x0
+            i += 1
+        if bad > 0:
+            lo[k] = math.nan
+            hi[k] = math.nan
+        else:
+            lo[k] = min(min(a0, a1), min(a2, a3))
+            hi[k] = max(max(b0, b1), max(b2, b3))
 
 
 @njit(cache=CACHE, _nrt=False)
