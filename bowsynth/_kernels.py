@@ -25,7 +25,7 @@ Conventions shared with :mod:`bowsynth.engine`:
 """
 import math
 
-from numba import njit
+from numba import njit, uint64
 
 from ._jit import CACHE
 
@@ -292,7 +292,7 @@ def fr_slip_root(w, d, law, r, vc, hs):
     return h
 
 
-@njit(cache=CACHE, _nrt=False)
+@njit(cache=CACHE, _nrt=False, inline="always")
 def fr_lambda(w, d, law, r, vc, hs, branch):
     """Friction lambda on a branch for the load-line value w (h = w - d lambda)."""
     if branch == 0:
@@ -370,6 +370,13 @@ def poisson_taps(a, m, theta1, out):
         out[j] *= scale
 
 
+@njit(cache=CACHE, _nrt=False, inline="always")
+def ring_ix(i, mask):
+    """Index i of a ring of mask + 1 cells, unsigned: numba then skips the negative-index
+    wraparound it adds for a signed index (three instructions per read of a line)."""
+    return uint64(i & mask)
+
+
 SR_RATIO = 8.0   # jump / side variation above which a cell is read as holding a jump
 
 
@@ -391,11 +398,11 @@ def recon_cell(buf, row, i, mask):
     transport without smearing (exact for isolated jumps in piecewise-linear
     signals); the mean over the cell is the cell average in both kinds.
     """
-    am2 = buf[row, (i - 2) & mask]
-    am1 = buf[row, (i - 1) & mask]
-    a0 = buf[row, i & mask]
-    a1 = buf[row, (i + 1) & mask]
-    a2 = buf[row, (i + 2) & mask]
+    am2 = buf[row, ring_ix(i - 2, mask)]
+    am1 = buf[row, ring_ix(i - 1, mask)]
+    a0 = buf[row, ring_ix(i, mask)]
+    a1 = buf[row, ring_ix(i + 1, mask)]
+    a2 = buf[row, ring_ix(i + 2, mask)]
     jump = a1 - am1
     if (a0 - am1) * (a1 - a0) > 0.0 and abs(jump) > SR_RATIO * (abs(am1 - am2) + abs(a2 - a1)):
         sl = am1 - am2
@@ -420,17 +427,18 @@ def recon_cell(buf, row, i, mask):
                 th = t1 if 0.0 <= t1 <= 1.0 else t2
         if 0.0 <= th <= 1.0:
             return 1, l0, sl, 0.0, r0, sr, th
-    vl = (-am2 + 7.0 * am1 + 7.0 * a0 - a1) / 12.0
-    vr = (-am1 + 7.0 * a0 + 7.0 * a1 - a2) / 12.0
+    vl = (-am2 + 7.0 * am1 + 7.0 * a0 - a1) * (1.0 / 12.0)     # (products, not divisions:
+    vr = (-am1 + 7.0 * a0 + 7.0 * a1 - a2) * (1.0 / 12.0)     # they are on the step's path)
     vl = min(max(vl, min(am1, a0)), max(am1, a0))
     vr = min(max(vr, min(a0, a1)), max(a0, a1))
     if (vr - a0) * (a0 - vl) <= 0.0:
         return 0, a0, 0.0, 0.0, 0.0, 0.0, 0.0
     dv = vr - vl
     mid = a0 - 0.5 * (vl + vr)
-    if dv * mid > dv * dv / 6.0:
+    lim = dv * dv * (1.0 / 6.0)
+    if dv * mid > lim:
         vl = 3.0 * a0 - 2.0 * vr
-    elif -dv * dv / 6.0 > dv * mid:
+    elif -lim > dv * mid:
         vr = 3.0 * a0 - 2.0 * vl
     dv = vr - vl
     return 0, vl, dv, 6.0 * a0 - 3.0 * (vl + vr), 0.0, 0.0, 0.0
@@ -449,7 +457,7 @@ def cell_value(kind, p0, p1, p2, q0, q1, th, u):
 def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     """Integral of the cell reconstruction from u = a to u = b (0 <= a <= b <= 1)."""
     if kind == 0:
-        return p0 * (b - a) + 0.5 * (p1 + p2) * (b * b - a * a) - p2 * (b * b * b - a * a * a) / 3.0
+        return p0 * (b - a) + 0.5 * (p1 + p2) * (b * b - a * a) - p2 * (b * b * b - a * a * a) * (1.0 / 3.0)
     acc = 0.0
     if a < th:
         e = min(b, th)
@@ -509,8 +517,8 @@ def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
     for k in range(kdone + 1, k_hi + 1):
         acc = 0.0
         for j in range(-m, m + 1):
-            acc += taps[trow, j + m] * buf[xrow, (k - j) & mask]
-        buf[yrow, k & mask] = acc
+            acc += taps[trow, j + m] * buf[xrow, ring_ix(k - j, mask)]
+        buf[yrow, ring_ix(k, mask)] = acc
     return max(kdone, k_hi)
 
 
@@ -543,8 +551,8 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     for k in range(k0, k_hi + 1):                  # the core taps
         acc = 0.0
         for j in range(-m, m + 1):
-            acc += taps[q, j + m] * x[(k - j) & mask]
-        y[k & mask] = acc
+            acc += taps[q, j + m] * x[ring_ix(k - j, mask)]
+        y[ring_ix(k, mask)] = acc
     if nk >= BOX_RUN and k0 - int(taps[rrow, nbox - 1]) - 1 >= 0:
         size = mask + 1
         for b in range(nbox):
@@ -569,16 +577,16 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
                 i += seg
         return k_hi
     for k in range(k0, k_hi + 1):                  # the boxes cell by cell (cells before 0: none)
-        acc = y[k & mask]
+        acc = y[ring_ix(k, mask)]
         for b in range(nbox):
             rr = taps[rrow, b]
             r = int(rr)
             fr = rr - r
             lo = k - r
-            s_lo = sv[lo & mask] if lo >= 0 else 0.0
-            edge = x[(k + r + 1) & mask] + x[(k - r - 1) & mask]
-            acc += taps[hrow, b] * (sv[(k + r + 1) & mask] - s_lo + fr * edge)
-        y[k & mask] = acc
+            s_lo = sv[ring_ix(lo, mask)] if lo >= 0 else 0.0
+            edge = x[ring_ix(k + r + 1, mask)] + x[ring_ix(k - r - 1, mask)]
+            acc += taps[hrow, b] * (sv[ring_ix(k + r + 1, mask)] - s_lo + fr * edge)
+        y[ring_ix(k, mask)] = acc
     return k_hi
 
 
@@ -1420,7 +1428,7 @@ def exact_value(buf, taps, xi_, q, p, n, mask):
     if xi_[XI_RECON] == RECON_CONSTANT:
         k = int(round(p))
         exact_prepare(buf, taps, xi_, q, k, n, mask)
-        return buf[L_YB + q, k & mask] if k >= 0 else 0.0
+        return buf[L_YB + q, ring_ix(k, mask)] if k >= 0 else 0.0
     exact_prepare(buf, taps, xi_, q, int(math.floor(p)) + 2, n, mask)
     if p < -4.0:
         return 0.0
@@ -1495,7 +1503,7 @@ def step_line(buf, taps, xi_, q, p0, n, mask, cells, cidx, bps, nbp):
                                 cells[j0 + 1, 3], cells[j0 + 1, 4], cells[j0 + 1, 5],
                                 cells[j0 + 1, 6], 0.0, u0))
     else:
-        mean = buf[row, i & mask]
+        mean = buf[row, ring_ix(i, mask)]
     return mean, nbp
 
 
@@ -1633,7 +1641,7 @@ def blep_scan(buf, cells, cidx, xi_, mask, top, const):
     if const:
         for c in range(c0, top + 1):
             r = CELL_RING + (c & (BLEP_RING - 1))
-            cells[r, 4] = (buf[L_YO, c & mask] if c >= 0 else 0.0) - (buf[L_YO, (c - 1) & mask] if c >= 1 else 0.0)
+            cells[r, 4] = (buf[L_YO, ring_ix(c, mask)] if c >= 0 else 0.0) - (buf[L_YO, ring_ix(c - 1, mask)] if c >= 1 else 0.0)
             cells[r, 5] = 0.0
             cells[r, 6] = 0.0
         xi_[XI_FRONT] = top
@@ -1703,8 +1711,9 @@ def blep_sum(cells, xi_, work, x):
     # the taps whose cells are recorded and still in the ring
     for j in range(max(0, front - BLEP_RING + 1 - cb), min(2 * BLEP_W, front - cb + 1)):
         r = CELL_RING + ((cb + j) & (BLEP_RING - 1))
-        acc += (cells[r, 4] * wt[BLEP_COL + j] + cells[r, 5] * wt[BLEP_COL + 2 * BLEP_W + j]
-                + cells[r, 6] * wt[BLEP_COL + 4 * BLEP_W + j])
+        # (j >= 0: unsigned indices, without numba's negative-index wraparound)
+        acc += (cells[r, 4] * wt[uint64(BLEP_COL + j)] + cells[r, 5] * wt[uint64(BLEP_COL + 2 * BLEP_W + j)]
+                + cells[r, 6] * wt[uint64(BLEP_COL + 4 * BLEP_W + j)])
     h = xi_[XI_JHEAD]
     e1 = xi_[XI_JTAIL]
     while h < e1 and cells[CELL_RING + (h & (BLEP_RING - 1)), 0] <= x - BLEP_W:
@@ -1753,7 +1762,7 @@ def travel_clock(buf, k, mask):
     samples of the rest wave speed (before the start the string was at rest)."""
     if k <= 0:
         return float(k)
-    return buf[L_SIG, k & mask]
+    return buf[L_SIG, ring_ix(k, mask)]
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1775,8 +1784,8 @@ def read_position(buf, mask, n, target, p_prev):
 @njit(cache=CACHE, _nrt=False)
 def mirror_value(buf, row, k, ph, mask):
     """Line ``row`` between the centres of cells k and k + 1 (fraction ph); 0 before the start."""
-    x0 = buf[row, k & mask] if k >= 0 else 0.0
-    x1 = buf[row, (k + 1) & mask] if k + 1 >= 0 else 0.0
+    x0 = buf[row, ring_ix(k, mask)] if k >= 0 else 0.0
+    x1 = buf[row, ring_ix(k + 1, mask)] if k + 1 >= 0 else 0.0
     return x0 + ph * (x1 - x0)
 
 
@@ -1809,7 +1818,7 @@ def tension_integral(buf, mask, n, xi, db, dn, alpha):
         for i in range(D):
             a_ = n - 1 - i
             if a_ >= 0:
-                mean += buf[row, a_ & mask]
+                mean += buf[row, ring_ix(a_, mask)]
         mean /= D
         r = math.exp(-alpha * ds)
         ga = math.exp(-0.5 * alpha * ds)          # exp(-alpha s) at the cell's centre s
@@ -1822,7 +1831,7 @@ def tension_integral(buf, mask, n, xi, db, dn, alpha):
             a_ = n - 1 - i
             if a_ < 0:
                 break
-            sm = (2.0 * mean + (buf[row, a_ & mask] - mean) * ga
+            sm = (2.0 * mean + (buf[row, ring_ix(a_, mask)] - mean) * ga
                   + (mirror_value(buf, row, k0 + i, ph, mask) - mean) * (e_path / ga))
             side += (1.0 if i < D else delay - D) * sm * sm
             ga *= r
@@ -1856,11 +1865,11 @@ def tension_pump(buf, mask, n, db, dn, e):
             a_ = n - 1 - i
             if a_ < 0:
                 break
-            buf[row, a_ & mask] += e * (buf[row, a_ & mask] + mirror_value(buf, row, k0 + i, ph, mask))
+            buf[row, ring_ix(a_, mask)] += e * (buf[row, ring_ix(a_, mask)] + mirror_value(buf, row, k0 + i, ph, mask))
             lo = a_
         srow = L_SB + q
         for k in range(lo, n):
-            buf[srow, (k + 1) & mask] = buf[srow, k & mask] + buf[row, k & mask]
+            buf[srow, ring_ix(k + 1, mask)] = buf[srow, ring_ix(k, mask)] + buf[row, ring_ix(k, mask)]
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -1899,7 +1908,7 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work,
         tension_pump(buf, mask, n, n - xf[XF_PB], n - xf[XF_PN], (c - c_prev) / (c + c_prev))
     wc = math.sqrt(T - beta * beta)
     s_n = travel_clock(buf, n, mask)
-    buf[L_SIG, (n + 1) & mask] = s_n + c
+    buf[L_SIG, ring_ix(n + 1, mask)] = s_n + c
     rb, rn, ro = exact_delays(xi, dt)
     pb = read_position(buf, mask, n, s_n - rb, xf[XF_PB])
     pn = read_position(buf, mask, n, s_n - rn, xf[XF_PN])
@@ -1939,10 +1948,10 @@ def exact_tension(ctrl, s, n, law, buf, xf, xi_, gamma_, mmax, taps, mask, work,
 def end_step(buf, xf, xi_, n, mask, out_b, out_n, t_next):
     """Close step n: the outgoing cells (step means towards the bridge and the nut),
     their running sums, the sample count and the time."""
-    buf[L_XB, n & mask] = out_b
-    buf[L_XN, n & mask] = out_n
-    buf[L_SB, (n + 1) & mask] = buf[L_SB, n & mask] + out_b
-    buf[L_SN, (n + 1) & mask] = buf[L_SN, n & mask] + out_n
+    buf[L_XB, ring_ix(n, mask)] = out_b
+    buf[L_XN, ring_ix(n, mask)] = out_n
+    buf[L_SB, ring_ix(n + 1, mask)] = buf[L_SB, ring_ix(n, mask)] + out_b
+    buf[L_SN, ring_ix(n + 1, mask)] = buf[L_SN, ring_ix(n, mask)] + out_n
     xi_[XI_N] = n + 1
     xf[XF_T] = t_next
 
@@ -2012,8 +2021,8 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
             kn = int(round(n - xf[XF_DN]))
             exact_prepare(buf, taps, xi_, 0, kb, n, mask)
             exact_prepare(buf, taps, xi_, 1, kn, n, mask)
-            mb = buf[L_YB, kb & mask] if kb >= 0 else 0.0
-            mn = buf[L_YN, kn & mask] if kn >= 0 else 0.0
+            mb = buf[L_YB, ring_ix(kb, mask)] if kb >= 0 else 0.0
+            mn = buf[L_YN, ring_ix(kn, mask)] if kn >= 0 else 0.0
         else:
             mb, nbp = step_line(buf, taps, xi_, 0, n - xf[XF_DB], n, mask, cells, cidx, bps, nbp)
             mn, nbp = step_line(buf, taps, xi_, 1, n - xf[XF_DN], n, mask, cells, cidx, bps, nbp)

@@ -534,13 +534,14 @@ def test_bank_performance_is_the_per_string_path():
     Issue 11 item 3 made the band-limited bridge forces (no oversampling) the default: the
     hashes above hold for ``bandlimit=False``, the band-limited ones are pinned beside them
     (tests/test_bandlimit.py checks the band-limited bank against lone voices).  Both
-    re-pinned for issue 11's delays at the undamped speed (tests/test_render_pinned.py)."""
+    re-pinned for issue 11's delays at the undamped speed, and for the reconstruction's
+    products instead of divisions (rounding; tests/test_render_pinned.py)."""
     from pathlib import Path
     ex = Path(__file__).resolve().parents[1] / "examples" / "midi"
-    pinned = {"double_stops.mid": ("d91d2ec1ab06c96b2b807143a9fe4e4ec4065ad0f349b72bd00ce9a7dc644ae2",
-                                   "a45ab8491f916bce0474b960e27bd2280a6694c5a4ca616d10bc0d1bcfc70ed4"),
-              "legato_bend.mid": ("46b9b8339b29ce8782a5612a795d56d09eefdfa98d63a8fd3d474d3d1a4758e0",
-                                  "99a13d5c09f4e0893ecc6fa901859aefcc1bc7d11422d489bf24115ca7f41aa5")}
+    pinned = {"double_stops.mid": ("d0de01c5709940e8ce14758b10c183fcf951edc1eb073cee728df3314b1d8f4a",
+                                   "acb70daacd269df363bfaf9e97eba350f5c61fd51c4f3a86c77a9228929d75a8"),
+              "legato_bend.mid": ("5a3db440823173b622f96ceb49369cb9caef96e10756257394939d72975f4cac",
+                                  "b8380c9635e09b01e84af8f8294668db13d1dbdd6dd2b2554be002f6912674e7")}
     for name, (sha, sha_bl) in pinned.items():
         if not (ex / name).exists():
             pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")

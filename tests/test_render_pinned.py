@@ -43,6 +43,12 @@ paths at the undamped speed, ``_kernels.exact_delays``, instead of the damped mo
 A change of the model at O(beta^2): the default note (beta = 0.005) plays +2.09 cents
 flat instead of +2.11 (``bowsynth analyze`` of a 3 s render); at beta = 0.03 the grid of
 docs/rom-vs-string.md moves by -0.8 cent.  The rom's hash stands.
+
+Re-pinned a fifth time, on purpose, for rounding (issue 11, item 4: the kernel's speed): the
+cell reconstruction multiplies by 1/12, 1/6 and 1/3 instead of dividing (the divisions were
+on every step's critical path; ``_kernels.recon_cell``, ``cell_integral``).  Renders of 1-2 s
+(default, vibrato + glissando, paper, cello, bass; point values and band-limited) moved by
+at most 4e-11 of their peak, 1e-13 to 1e-12 for most; the rom's hash stands.
 """
 import hashlib
 
@@ -54,24 +60,24 @@ from bowsynth.audio import render, render_full
 
 PINNED = {
     "default": (dict(preset="default", duration=0.3),
-                "8b16f795692d14b18646ec61334c6f92631bd086c5e93d6f128ef9270a87a0fc"),
+                "01daf6402a3edddc9fc92c9706bebeb865d3d1f3b6a065d575e0bd65134b48f2"),
     "vib_gliss": (dict(preset="violin_a", duration=0.4,
                        controls={"pitch": "0:0, 0.1:0, 0.3:2", "vibrato_rate": 6.0,
                                  "vibrato_depth": "0:0, 0.1:20"}),
-                  "b5ebb461decb7eee25626c06481941ace08934cac7765cd6cabab3457c5c2357"),
+                  "708ac34852b398a0c9392805400ac000fbbe3ce150197d5b713eb7b45679a925"),
     "rom": (dict(preset="default", duration=0.15, model="rom"),
             "28ae6953338bbbd78a291a6f57c724d75371980dc89ce0ea469892e0af71866e"),
     "paper": (dict(preset="paper_linear_vw", duration=0.2, gain=0.0),
-              "be50548df5795497d5c892401731b027c4b3722e1824ded41729b070b6e28178"),
+              "1086383d22e354a5b63ee0448bc9081f5ce060439d91eda5205215ccf2f742e7"),
     "cello_body_friction": (dict(preset="cello_c", duration=0.3, output="friction"),
-                            "67415c259fbe311e06deba7c5785312a1aadba1a2090edb82d9f6e7a5e4e3852"),
+                            "ba2f1bc4ab323a55231fb3e4294726a4f090e201433ab802256b56ba791fc94e"),
 }
 
 
 PINNED_BANDLIMITED = {
-    "default": "3f1b8d7ca644368ec3a531b82752bebe1a6a990852d4b5c41f1f5b381e8ed03a",
-    "vib_gliss": "9c8fc70a1967d0e577240687f5c2fa58238842e98b49fcca9a2c497f8a30e6f0",
-    "paper": "4a7f4cb8c2d80b9991595992659dca1ca51d92d4bbd66a67a177d2242de5f0c9",
+    "default": "ca5817bdd1e4ec698c43e5f5ed20b30122b8d351a3c877f4d80e1d3f1d4d7148",
+    "vib_gliss": "cb6ff6ebc6cdb290a5e4d79eca469b56df1ba7064856c9243bd0886389cc09a8",
+    "paper": "46f022a58ce41237a8d82ac8ded12c4d7ff49e02feb2b1c1130874d3dd0fe51b",
 }
 
 
