@@ -54,7 +54,6 @@ def main(argv=None):
 
     codegen.CPUCodeLibrary._unserialize = classmethod(keep_object)
     from bowsynth import bench
-    from bowsynth import _kernels as K
     kw = {"bandlimit": True} if a.bandlimit else {}
     bench.bench_voice("exact", seconds=0.1, repeats=1, **kw)      # load (or compile) the kernels
     if not objects:
@@ -136,7 +135,7 @@ def main(argv=None):
             if m:
                 code[int(m.group(1), 16)] = m.group(2)
         off0 = e[0] - e[4]
-        print(f"\nhottest stretches of exact_process (offset in its object, share of all samples):")
+        print("\nhottest stretches of exact_process (offset in its object, share of all samples):")
         for start, n in in_exact.most_common(a.hot):
             lines = [code[k] for k in sorted(code) if start <= k < start + 128]
             ops = [c.split()[0] for c in lines]
