@@ -252,10 +252,12 @@ def fr_zone_edge(d, law, r, vc, hs):
     return x + d * fr_phi(x, law, r, vc)
 
 
-@njit(cache=CACHE, _nrt=False)
+@njit(cache=CACHE, _nrt=False, inline="always")
 def fr_slip_root(w, d, law, r, vc, hs):
     """Stable slip velocity h > hs with h + d phi(h) = w (hs: the fold h*, or a lower floor
-    for a branch continued past its end, fr_branch_floor; w below the branch gives hs)."""
+    for a branch continued past its end, fr_branch_floor; w below the branch gives hs).
+    Closed forms inline (Coulomb, hyperbolic); the exponential law's Newton iteration is
+    the call fr_slip_root_exponential."""
     if law == LAW_COULOMB:
         return max(w - d, 0.0)
     if law == LAW_HYPERBOLIC:
@@ -271,7 +273,13 @@ def fr_slip_root(w, d, law, r, vc, hs):
         else:
             h = -2.0 * c / (b + s)
         return max(h, hs)
-    # exponential: safeguarded Newton on g(h) - w, increasing for h > h*
+    return fr_slip_root_exponential(w, d, law, r, vc, hs)
+
+
+@njit(cache=CACHE, _nrt=False)
+def fr_slip_root_exponential(w, d, law, r, vc, hs):
+    """fr_slip_root for the exponential law: safeguarded Newton on g(h) - w, increasing
+    for h > h*."""
     lo = hs
     hi = max(w - d * r, hs) + 1e-300
     h = max(w - d * r, hs)
