@@ -37,6 +37,10 @@ def main(argv=None):
     ap.add_argument("--bandlimit", action="store_true", help="the band-limited bridge output")
     ap.add_argument("--seconds", type=float, default=60.0, help="audio seconds per run (3 runs)")
     ap.add_argument("--hot", type=int, default=12, help="hot stretches of exact_process to show")
+    ap.add_argument("--lines", type=int, default=0, metavar="N",
+                    help="also the N hottest source lines of exact_process (needs the kernels "
+                         "built with NUMBA_DEBUGINFO=1, in a cache folder of their own: the "
+                         "debug build runs slower, so read its shares, not its times)")
     a = ap.parse_args(argv)
     for tool in ("perf", "nm", "objdump"):
         if shutil.which(tool) is None:
@@ -142,9 +146,49 @@ def main(argv=None):
             vec = any("ymm" in c or "zmm" in c for c in lines)
             print(f"  {100 * n / total:5.1f} %  +{start - off0:#07x}  {len(ops)} instructions"
                   f"{', vectorised' if vec else ''}: {' '.join(ops[:14])} ...")
+    if a.lines and exact and in_exact:
+        print_lines(exact[0], ips, total, a.lines)
     print(f"\n(objects and perf.data in {work})")
     json.dump({"ns_per_sample": r["ns_per_sample"], "functions": dict(by_fn), "total": total},
               open(os.path.join(work, "profile.json"), "w"))
+
+
+def print_lines(sym, ips, total, n):
+    """The samples of one function by source line (``objdump -l``: its DWARF line table)."""
+    addr, size, _, path, base = sym
+    dis = subprocess.run(["objdump", "-d", "-l", "--no-show-raw-insn", path], capture_output=True,
+                         text=True).stdout
+    where = {}
+    line = None
+    for text in dis.splitlines():
+        m = re.match(r"^(/\S+\.py):(\d+)", text)
+        if m:
+            line = f"{os.path.basename(m.group(1))}:{m.group(2)}"
+            continue
+        m = re.match(r"\s+([0-9a-f]+):", text)
+        if m and line:
+            where[int(m.group(1), 16)] = line
+    if not where:
+        print("\n(no line table: build the kernels with NUMBA_DEBUGINFO=1 in their own cache)")
+        return
+    by_line = collections.Counter()
+    for text in ips:
+        p = text.split(None, 1)
+        if p:
+            ip = int(p[0], 16)
+            if addr <= ip < addr + size:
+                by_line[where.get(ip - base, "?")] += 1
+    sources = {}
+    print("\nhottest source lines of exact_process (share of all samples):")
+    for key, k in by_line.most_common(n):
+        name, _, num = key.partition(":")
+        src = ""
+        if num:
+            if name not in sources:
+                from bowsynth import _kernels
+                sources[name] = open(os.path.join(os.path.dirname(_kernels.__file__), name)).read().splitlines()
+            src = sources[name][int(num) - 1].strip()[:70] if int(num) <= len(sources[name]) else ""
+        print(f"  {100 * k / total:5.1f} %  {key:22s} {src}")
 
 
 if __name__ == "__main__":
