@@ -163,6 +163,25 @@ def test_bandlimited_bank_and_state():
     assert np.array_equal(v.process(2000)[0], x1)
 
 
+def test_cached_taps_follow_the_phase():
+    """blep_weights keeps the taps of one sub-sample phase in the voice's scratch (not its
+    state): a state restored into a voice whose scratch holds another phase's taps plays
+    the samples of the voice it came from."""
+    p = dict(mu=0.8, v0=0.1, xi=0.2137, beta=0.01, friction=HYP)
+    dt = 2 * 220 / 48000
+    v = Voice("exact", p, dt=dt, bandlimit=True)
+    v.process(1234)
+    st = v.get_state()
+    ctrl = v.constant_controls(2000)
+    x1 = v.process(2000, ctrl)[0]
+    w = Voice("exact", dict(p, xi=0.25), dt=dt, bandlimit=True)
+    w.process(500)
+    assert w.work[K.W_BLEP, 1] != v.work[K.W_BLEP, 1]        # another phase cached
+    w.set_state(st)
+    assert np.array_equal(w.process(2000, ctrl)[0], x1)
+    assert w.work[K.W_BLEP, 1] == v.work[K.W_BLEP, 1]
+
+
 def test_latency_is_checked():
     p = dict(mu=0.8, v0=0.1, xi=0.2137, beta=0.01, friction=HYP)
     with pytest.raises(ParameterError, match="latency"):

@@ -158,6 +158,30 @@ def test_api_errors_are_parameter_errors(call, words):
     assert words in str(e.value) and len(str(e.value)) < 500, str(e.value)
 
 
+def test_control_bounds_are_numpys_and_find_every_nan():
+    """_kernels.control_bounds (four interleaved chains): the rows' min and max of
+    ctrl[:, i0:n] as numpy computes them, NaN for a row holding a NaN wherever it stands
+    (every position modulo the four chains, and the tail)."""
+    rng = np.random.default_rng(5)
+    ctrl = rng.normal(size=(K.N_CTRL, 23))
+    lo = np.empty(K.N_CTRL)
+    hi = np.empty(K.N_CTRL)
+    for i0, n in ((0, 23), (3, 23), (5, 6), (2, 21), (7, 7)):
+        K.control_bounds(ctrl, i0, n, lo, hi)
+        if n > i0:
+            assert np.array_equal(lo, ctrl[:, i0:n].min(axis=1))
+            assert np.array_equal(hi, ctrl[:, i0:n].max(axis=1))
+        else:
+            assert np.all(lo == math.inf) and np.all(hi == -math.inf)
+    for pos in range(2, 23):
+        c = ctrl.copy()
+        c[pos % K.N_CTRL, pos] = math.nan
+        K.control_bounds(c, 2, 23, lo, hi)
+        bad = np.isnan(c[:, 2:]).any(axis=1)
+        assert np.array_equal(np.isnan(lo), bad) and np.array_equal(np.isnan(hi), bad)
+        assert np.array_equal(lo[~bad], c[~bad, 2:].min(axis=1))
+
+
 def test_control_dt_below_the_construction_step():
     # a Voice refuses a step its delay lines cannot hold ...
     v = Voice("exact", HYP, dt=0.01)
