@@ -825,7 +825,8 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work, ring, rma
 N_FIT = 31          # harmonics 0 .. N_FIT - 1 fitted by the long line's staircase
 FIT_RIDGES = tuple(10.0 ** (-9.0 + 0.5 * i) for i in range(17))   # ridge weights of the fit
 # rows of the exact model's scratch array (shape W_SHAPE): the loss fit's matrices and
-# vectors, the step's breakpoints (no allocation inside the kernels: they run without NRT)
+# vectors, the step's breakpoints, the band-limiting taps of the current phase (no
+# allocation inside the kernels: they run without NRT)
 W_LS = N_FIT + 2 * (MAX_BOXES + 1)    # rows of the fit's stacked least-squares system
 FIT_KALL = 2048     # harmonics summed in the fit's prior (the ring means of g*)
 FIT_SMOOTH = 1e-6   # weight of the fit's penalty on the second differences of the ring levels
