@@ -22,7 +22,6 @@ relies on numba internals (checked with numba 0.68): a measurement aid, not a te
 """
 import argparse
 import collections
-import json
 import os
 import re
 import shutil
@@ -149,8 +148,6 @@ def main(argv=None):
     if a.lines and exact and in_exact:
         print_lines(exact[0], ips, total, a.lines)
     print(f"\n(objects and perf.data in {work})")
-    json.dump({"ns_per_sample": r["ns_per_sample"], "functions": dict(by_fn), "total": total},
-              open(os.path.join(work, "profile.json"), "w"))
 
 
 def print_lines(sym, ips, total, n):

@@ -273,13 +273,14 @@ def fr_slip_root(w, d, law, r, vc, hs):
         else:
             h = -2.0 * c / (b + s)
         return max(h, hs)
-    return fr_slip_root_exponential(w, d, law, r, vc, hs)
+    return fr_slip_root_exponential(w, d, r, vc, hs)
 
 
 @njit(cache=CACHE, _nrt=False)
-def fr_slip_root_exponential(w, d, law, r, vc, hs):
+def fr_slip_root_exponential(w, d, r, vc, hs):
     """fr_slip_root for the exponential law: safeguarded Newton on g(h) - w, increasing
     for h > h*."""
+    law = LAW_EXPONENTIAL
     lo = hs
     hi = max(w - d * r, hs) + 1e-300
     h = max(w - d * r, hs)
@@ -556,11 +557,7 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     x = buf[xrow]
     sv = buf[srow]
     y = buf[L_YB + q]
-    for k in range(k0, k_hi + 1):                  # the core taps
-        acc = 0.0
-        for j in range(-m, m + 1):
-            acc += taps[q, j + m] * x[ring_ix(k - j, mask)]
-        y[ring_ix(k, mask)] = acc
+    filtered_upto(buf, xrow, L_YB + q, taps, q, m, k_hi, kdone, mask)      # the core taps
     if nk >= BOX_RUN and k0 - int(taps[rrow, nbox - 1]) - 1 >= 0:
         size = mask + 1
         for b in range(nbox):
@@ -3308,8 +3305,9 @@ def control_bounds(ctrl, i0, n, lo, hi):
     """Row-wise minimum and maximum of ctrl[:, i0:n] (both NaN where a row holds a NaN).
 
     Four interleaved running minima and maxima and a NaN count without a branch: the
-    comparisons of one sample do not wait for the previous one's (this pass over every
-    control sample was 7 % of a steady voice's time with one chain and a branch)."""
+    comparisons of one sample do not wait for the previous one's (with one chain and a
+    branch this pass was 6-7 % of a steady voice's time in benchmarks/perf_profile.py, whose
+    long control arrays make it memory-bound; a render's blocks are short)."""
     for k in range(ctrl.shape[0]):
         row = ctrl[k]
         a0 = a1 = a2 = a3 = math.inf
