@@ -68,10 +68,18 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 XF_LEN = XF_PREV + N_CTRL
 # rows of the exact model's line buffer: outgoing cells, filtered cells, running sums
 # (L_SIG: the Kirchhoff-Carrier string's travel clock at each sample boundary)
-L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_SIG, L_ROWS = 0, 1, 2, 3, 4, 5, 6, 7, 8
+# (L_JX + q, L_TX + q: the jump the step wrote into cell k of line q (0 bridge, 1 nut), its
+# size and its position in the cell, 0 for none: mark_jump; L_JY + q, L_TY + q: the jump
+# the filtered cell k of line q (2: the bridge output) holds, for its reconstruction)
+L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_SIG = 0, 1, 2, 3, 4, 5, 6, 7
+L_JX, L_TX, L_JY, L_TY = 8, 10, 12, 15
+L_ROWS = 18
+A_SHARP = 0.3   # samples: a line whose Poisson half-width is below this passes written jumps sharp
+
 # rows of the taps array: bridge, nut, bridge output core taps; box radii and heights of
-# line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q
-T_BOXR, T_BOXH, T_ROWS = 3, 4, 7
+# line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q; T_A: each line's Poisson
+# half-width a in samples (column q; 0 without damping)
+T_BOXR, T_BOXH, T_A, T_ROWS = 3, 4, 7, 8
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
 FIT_RING = 1.0 / 48.0   # time: ring width of the lines' staircases (fit_line_gains)
 MAX_BOXES = 64
@@ -406,12 +414,57 @@ def recon_cell(buf, row, i, mask):
     the cell average is exact.  A jump at a sub-sample time thus survives
     transport without smearing (exact for isolated jumps in piecewise-linear
     signals); the mean over the cell is the cell average in both kinds.
+
+    In a filtered line (rows L_YB .. L_YO), a jump recorded where it was written (mark_jump,
+    kept sharp by jump_corrections) is not searched for: within two cells of one, the
+    jumps' cell means are taken out, the rest is reconstructed as above, and the jumps are
+    put back where they are (kind 1 in the jump's own cell, with the linear part of the
+    rest's PPM parabola, of the same mean).  Harten's test misses most of the jumps the bow
+    writes: the slip that follows a release makes their sides steep.
     """
     am2 = buf[row, ring_ix(i - 2, mask)]
     am1 = buf[row, ring_ix(i - 1, mask)]
     a0 = buf[row, ring_ix(i, mask)]
     a1 = buf[row, ring_ix(i + 1, mask)]
     a2 = buf[row, ring_ix(i + 2, mask)]
+    if L_YB <= row <= L_YO:
+        jrow = L_JY + row - L_YB
+        trow = L_TY + row - L_YB
+        off = 0.0
+        jin = 0.0
+        tin = 0.0
+        for c in range(i - 2, i + 3):
+            J = buf[jrow, ring_ix(c, mask)]
+            if J == 0.0:
+                continue
+            # the recorded jumps' cell means taken out, the rest reconstructed, the jumps
+            # put back where they are
+            t = buf[trow, ring_ix(c, mask)]
+            am2 -= jump_mean(J, t, c, i - 2)
+            am1 -= jump_mean(J, t, c, i - 1)
+            a0 -= jump_mean(J, t, c, i)
+            a1 -= jump_mean(J, t, c, i + 1)
+            a2 -= jump_mean(J, t, c, i + 2)
+            if c < i:
+                off += J
+            elif c == i:
+                jin = J
+                tin = t
+        if jin != 0.0:
+            # the jump's cell: the rest's parabola's linear part with the same mean and its
+            # slope at the jump, the jump added after it
+            _k, p0, p1, p2, _q0, _q1, _t = ppm_cell(am2, am1, a0, a1, a2)
+            sl = p1 + p2 * (1.0 - 2.0 * tin)
+            l0 = a0 - 0.5 * sl + off
+            return 1, l0, sl, 0.0, l0 + jin, sl, tin
+        k, p0, p1, p2, q0, q1, th = cell_shape(am2, am1, a0, a1, a2)
+        return k, p0 + off, p1, p2, q0 + off if k == 1 else q0, q1, th
+    return cell_shape(am2, am1, a0, a1, a2)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def cell_shape(am2, am1, a0, a1, a2):
+    """recon_cell's reconstruction of cell a0 from its five cells (Harten's jump or PPM)."""
     jump = a1 - am1
     if (a0 - am1) * (a1 - a0) > 0.0 and abs(jump) > SR_RATIO * (abs(am1 - am2) + abs(a2 - a1)):
         sl = am1 - am2
@@ -436,6 +489,18 @@ def recon_cell(buf, row, i, mask):
                 th = t1 if 0.0 <= t1 <= 1.0 else t2
         if 0.0 <= th <= 1.0:
             return 1, l0, sl, 0.0, r0, sr, th
+    return ppm_cell(am2, am1, a0, a1, a2)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def jump_mean(J, t, c, j):
+    """Mean over cell j of a jump J at position t of cell c."""
+    return J if j > c else (J * (1.0 - t) if j == c else 0.0)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def ppm_cell(am2, am1, a0, a1, a2):
+    """The limited PPM parabola of cell a0 (recon_cell's kind 0) from its five cells."""
     vl = (-am2 + 7.0 * am1 + 7.0 * a0 - a1) * (1.0 / 12.0)     # (products, not divisions:
     vr = (-am1 + 7.0 * a0 + 7.0 * a1 - a2) * (1.0 / 12.0)     # they are on the step's path)
     vl = min(max(vl, min(am1, a0)), max(am1, a0))
@@ -522,13 +587,128 @@ def first_crossing(w0, w1, c, thr, lo, up):
 
 @njit(cache=CACHE, _nrt=False, inline="always")
 def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
-    """Compute the loss-filtered cells y[k] = sum_j h_j x[k - j] for kdone < k <= k_hi."""
+    """Compute the loss-filtered cells y[k] = sum_j h_j x[k - j] for kdone < k <= k_hi, then
+    correct them near the jumps written into x (jump_corrections)."""
     for k in range(kdone + 1, k_hi + 1):
         acc = 0.0
         for j in range(-m, m + 1):
             acc += taps[trow, j + m] * buf[xrow, ring_ix(k - j, mask)]
         buf[yrow, ring_ix(k, mask)] = acc
+    if k_hi > kdone:
+        jump_corrections(buf, xrow, yrow, taps, trow, m, kdone + 1, k_hi, mask)
     return max(kdone, k_hi)
+
+
+@njit(cache=CACHE, _nrt=False)
+def jump_corrections(buf, xrow, yrow, taps, trow, m, k0, k1, mask):
+    """Filter the jumps written into x (mark_jump) as jumps, not as cell means.
+
+    A jump at a sub-sample time written into x as a cell mean and filtered by the core taps
+    h_j comes out as sum_j h_j x[k - j]: the cell means of the jump are not band-limited, and
+    the taps pass their aliased part at their in-band gain, so the filtered cells depend on
+    the jump's sub-sample phase and the reconstruction reads a different shape at every
+    phase (`benchmarks/cell_aliasing.py`: -45 .. -40 dB of non-harmonic energy for a pulse
+    train, at every half-width of the kernel; this is what made a 1x note less clean than a
+    2x one).  Cells k0 .. k1 are corrected for each jump of x within the core's reach:
+    the taps' response to the jump's cell means is replaced by the jump's exact cell means
+    through the kernel itself:
+    * a line whose Poisson half-width a (taps[T_A]) is below A_SHARP samples keeps the
+      jump sharp, with the core's DC gain S = sum_j h_j, and records it (size J S, position)
+      in the filtered row's jump rows, so that recon_cell reads it where it is;
+    * a wider kernel rounds it: the Poisson part of the core (h_j = lam P_a^bl(j) - const,
+      the staircase's first level subtracted) acts as the continuous P_a on |t| < m + 1/2,
+      scaled to the taps' own DC, so the correction vanishes beyond the core.
+    """
+    a = taps[T_A, trow]
+    sharp = a < A_SHARP
+    S = 0.0
+    for j in range(-m, m + 1):
+        S += taps[trow, j + m]
+    R = m + 0.5
+    lam = 0.0
+    rho = 0.0
+    if not sharp and m >= 1:
+        lam = (taps[trow, m] - taps[trow, m + 1]) / (poisson_bl(a, 0) - poisson_bl(a, 1))
+        sP = 0.0
+        for i in range(-m, m + 1):
+            sP += poisson_bl(a, i)
+        rho = sP / (2.0 * math.atan(R / a) / math.pi)
+    q = 1 if xrow == L_XN else 0
+    jy = L_JY + yrow - L_YB
+    ty = L_TY + yrow - L_YB
+    for k in range(k0, k1 + 1):
+        buf[jy, ring_ix(k, mask)] = 0.0
+    for c in range(max(0, k0 - m - 1), k1 + m + 2):
+        J = buf[L_JX + q, ring_ix(c, mask)]
+        if J == 0.0:
+            continue
+        th = buf[L_TX + q, ring_ix(c, mask)]
+        tj = c + th
+        for k in range(max(k0, c - m - 1), min(k1, c + m + 1) + 1):
+            # the taps' response to the jump's cell means (1 - th in cell c, 1 after it)
+            dk = k - c
+            disc = 0.0
+            discp = 0.0
+            for i in range(-m, m + 1):
+                w = 1.0 if i < dk else (1.0 - th if i == dk else 0.0)
+                disc += w * taps[trow, i + m]
+                if not sharp:
+                    discp += w * poisson_bl(a, i)
+            if sharp:
+                exact = S if dk > 0 else (S * (1.0 - th) if dk == 0 else 0.0)
+                if dk == 0:
+                    buf[jy, ring_ix(k, mask)] = J * S
+                    buf[ty, ring_ix(k, mask)] = th
+            else:
+                exact = disc + lam * (rho * (psi_core(k + 1 - tj, a, R) - psi_core(k - tj, a, R)) - discp)
+            buf[yrow, ring_ix(k, mask)] += J * (exact - disc)
+
+
+@njit(cache=CACHE, _nrt=False)
+def psi_core(x, a, R):
+    """int_{-inf}^x of the unit step's response to the Poisson kernel P_a(t) = a / (pi (a^2 +
+    t^2)) restricted to |t| < R: the cell means of a rounded jump in closed form."""
+    if x <= -R:
+        return 0.0
+    fR = math.atan(R / a) / math.pi
+    if x <= R:
+        p1x = (x * math.atan(x / a) - 0.5 * a * math.log(a * a + x * x)) / math.pi
+        p1R = (R * math.atan(R / a) - 0.5 * a * math.log(a * a + R * R)) / math.pi
+        return p1x - p1R + fR * (x + R)
+    return 2.0 * R * fR + 2.0 * fR * (x - R)
+
+
+@njit(cache=CACHE, _nrt=False)
+def mark_jump(buf, q, n, th, J, mask):
+    """Record a jump J of the outgoing wave of line q at theta inside step n (jumps at the
+    same theta add up; of two elsewhere in one step the larger is kept, the other stays in
+    the cell mean only)."""
+    r = ring_ix(n, mask)
+    if buf[L_JX + q, r] != 0.0 and abs(buf[L_TX + q, r] - th) < 1e-9:
+        buf[L_JX + q, r] += J
+    elif abs(J) > abs(buf[L_JX + q, r]):
+        buf[L_JX + q, r] = J
+        buf[L_TX + q, r] = th
+
+
+@njit(cache=CACHE, _nrt=False)
+def mark_line_jumps(buf, cells, n, th, dlam, mask):
+    """Record the outgoing jumps at a sub-cell jump of the incoming lines at theta: each
+    line's outgoing wave is minus the other line's incoming plus d lambda (end_step), so it
+    jumps by minus the other line's jump plus ``dlam`` (d times the jump of lambda)."""
+    dmb = line_at(cells, 0, th, True) - line_at(cells, 0, th, False)
+    dmn = line_at(cells, 1, th, True) - line_at(cells, 1, th, False)
+    mark_jump(buf, 0, n, th, dlam - dmn, mask)
+    mark_jump(buf, 1, n, th, dlam - dmb, mask)
+
+
+@njit(cache=CACHE, _nrt=False)
+def kind1_at(cells, q, th):
+    """Whether line q's reconstruction over the step has a sub-cell jump at theta."""
+    for j in range(2 * q, 2 * q + 2):
+        if cells[j, 0] == 1 and abs(cells[j, 6] + cells[j, 7] - th) < 1e-12:
+            return True
+    return False
 
 
 BOX_AHEAD = 64   # cells a line with boxes is filtered ahead of its need (exact_prepare)
@@ -815,6 +995,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work, ring, rma
             taps[hrow, b] /= h0
     xi_[XI_MB + q] = mc
     xi_[XI_NBOXB + q] = nbox
+    taps[T_A, q] = a
     xi_[XI_REACHB + q] = int(math.ceil(taps[rrow, nbox - 1])) + 1 if nbox > 0 else mc
     return line_gain(taps, q, mc, nbox, theta1)
 
@@ -1212,6 +1393,10 @@ def fit_copy(taps, xi_, tab, tint, to_table):
                 tab[q, j] = taps[q, j]
             else:
                 taps[q, j] = tab[q, j]
+        if to_table:
+            tab[T_A, q] = taps[T_A, q]
+        else:
+            taps[T_A, q] = tab[T_A, q]
     for q in range(2):
         for b in range(tint[3 + q]):
             for row in (T_BOXR + 2 * q, T_BOXH + 2 * q):
@@ -1328,6 +1513,7 @@ def truncated_loss(beta, om, dt, delay, mmax, theta1, taps, q, xi_):
     if a > A_TINY:
         m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)), int(math.floor(delay)) - 4)
     poisson_taps(a, m, theta1, taps[q])
+    taps[T_A, q] = a if a > A_TINY else 0.0
     xi_[XI_MB + q] = m
 
 
@@ -1872,6 +2058,7 @@ def tension_pump(buf, mask, n, db, dn, e):
             if a_ < 0:
                 break
             buf[row, ring_ix(a_, mask)] += e * (buf[row, ring_ix(a_, mask)] + mirror_value(buf, row, k0 + i, ph, mask))
+            buf[L_JX + q, ring_ix(a_, mask)] *= 1.0 + e      # its recorded jump scales with it
             lo = a_
         srow = L_SB + q
         for k in range(lo, n):
@@ -1980,7 +2167,10 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
     closed-form root of w(theta) = threshold; at a jump of w the contact is
     resolved again (McIntyre-Woodhouse); the step is split at every event,
     the friction integrated piecewise (3-point Gauss, exact in stick) and
-    the outgoing cells receive the exact step means.
+    the outgoing cells receive the exact step means.  The jumps of the outgoing
+    waves (every switch's, and those passing through the bow) are recorded with
+    their positions (mark_jump), so the lines filter them as jumps and their
+    readers find them where they are (jump_corrections, recon_cell).
 
     ``bridge``: the bridge-force output (the wave arriving at the bridge, T u_x(0) =
     2 c x its velocity): BRIDGE_OFF leaves it 0, BRIDGE_POINT its point value, BRIDGE_BLEP
@@ -2022,6 +2212,8 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
         t0 = xf[XF_T]
         const = xi_[XI_RECON] == RECON_CONSTANT
         nbp = 0
+        buf[L_JX, ring_ix(n, mask)] = 0.0           # the step's jumps are recorded anew
+        buf[L_JX + 1, ring_ix(n, mask)] = 0.0
         if const:
             kb = int(round(n - xf[XF_DB]))
             kn = int(round(n - xf[XF_DN]))
@@ -2048,6 +2240,13 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 else:
                     inside = whi < -gm
                 if inside:
+                    for q2 in range(nbp):              # jumps passing through the bow
+                        tq = bps[q2]
+                        if kind1_at(cells, 0, tq) or kind1_at(cells, 1, tq):
+                            wl = v0 + line_at(cells, 0, tq, False) + line_at(cells, 1, tq, False)
+                            wr = v0 + line_at(cells, 0, tq, True) + line_at(cells, 1, tq, True)
+                            mark_line_jumps(buf, cells, n, tq, d * (fr_lambda(wr, d, law, r, vc, hs, br)
+                                                                    - fr_lambda(wl, d, law, r, vc, hs, br)), mask)
                     w_first = v0 + line_at(cells, 0, 0.0, True) + line_at(cells, 1, 0.0, True)
                     lam_first = fr_lambda(w_first, d, law, r, vc, hs, br)
                     if br == 0:
@@ -2129,6 +2328,9 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 continue
             # contact at the start of the piece (a jump of w or a control change may move it)
             nb = fr_resolve(wa, d, gm, br)
+            if th > 0.0 and not const and (kind1_at(cells, 0, th) or kind1_at(cells, 1, th)):
+                mark_line_jumps(buf, cells, n, th, d * (fr_lambda(wa, d, law, r, vc, hs, nb if br != BRANCH_FREE
+                                                                  else br) - xf[XF_LAM]), mask)
             if nb != br and br != BRANCH_FREE:
                 if ne >= cap:
                     return ERR_EVENTS
@@ -2180,6 +2382,9 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 ev_k[ne] = EV_STICK if nxt == 0 else EV_SLIP
                 ev_lb[ne] = fr_lambda(we, d, law, r, vc, hs, br)
                 ev_la[ne] = fr_lambda(we, d, law, r, vc, hs, nxt)
+                if not const:                  # the switch's jump d (lambda+ - lambda-) leaves both ways
+                    mark_jump(buf, 0, n, th + z_e * span, d * (ev_la[ne] - ev_lb[ne]), mask)
+                    mark_jump(buf, 1, n, th + z_e * span, d * (ev_la[ne] - ev_lb[ne]), mask)
                 ne += 1
                 br = nxt
                 z = z_e
