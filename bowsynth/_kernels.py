@@ -2242,7 +2242,11 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 if inside:
                     for q2 in range(nbp):              # jumps passing through the bow
                         tq = bps[q2]
-                        if kind1_at(cells, 0, tq) or kind1_at(cells, 1, tq):
+                        seen = False
+                        for q3 in range(q2):
+                            if abs(bps[q3] - tq) < 1e-12:
+                                seen = True
+                        if not seen and (kind1_at(cells, 0, tq) or kind1_at(cells, 1, tq)):
                             wl = v0 + line_at(cells, 0, tq, False) + line_at(cells, 1, tq, False)
                             wr = v0 + line_at(cells, 0, tq, True) + line_at(cells, 1, tq, True)
                             mark_line_jumps(buf, cells, n, tq, d * (fr_lambda(wr, d, law, r, vc, hs, br)
