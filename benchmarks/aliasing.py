@@ -32,12 +32,9 @@ from scipy.signal.windows import blackmanharris
 from bowsynth.audio import render_full
 from bowsynth.presets import load_preset
 
-FS = int(sys.argv[1]) if len(sys.argv) > 1 else 44100
-
-
-def note(preset: str, os_factor: int, controls: dict, antialias: bool, duration: float = 2.5,
+def note(fs: int, preset: str, os_factor: int, controls: dict, antialias: bool, duration: float = 2.5,
          bandlimit: bool = False):
-    r = render_full(preset, duration, fs=FS, oversample=os_factor, body="none", highpass=0.0,
+    r = render_full(preset, duration, fs=fs, oversample=os_factor, body="none", highpass=0.0,
                     normalize=None, gain=0.0, controls=controls, antialias=antialias,
                     bandlimit=bandlimit, release=0.0)
     return r.samples
@@ -76,7 +73,7 @@ CASES = [
 ]
 
 
-def main():
+def main(fs: int = 44100):
     rows = []
     for label, preset, fn, ctl, factors in CASES:
         pre = load_preset(preset)
@@ -84,9 +81,9 @@ def main():
         if "force" in ctl:
             ctl["force"] = ctl["force"] * pre.bow_force
         for os_f in factors:
-            f0, a_naive = aliasing_db(note(preset, os_f, ctl, False), FS, fn)
-            _, a_fir = aliasing_db(note(preset, os_f, ctl, True), FS, fn)
-            _, a_blep = aliasing_db(note(preset, os_f, ctl, True, bandlimit=True), FS, fn)
+            f0, a_naive = aliasing_db(note(fs, preset, os_f, ctl, False), fs, fn)
+            _, a_fir = aliasing_db(note(fs, preset, os_f, ctl, True), fs, fn)
+            _, a_blep = aliasing_db(note(fs, preset, os_f, ctl, True, bandlimit=True), fs, fn)
             rows.append((label, os_f, f0, a_naive, a_fir, a_blep))
             print(f"{label:22s} os={os_f:2d} f0={f0:8.2f} Hz  drop samples: {a_naive['all']:6.1f} dB "
                   f"(<10k {a_naive['<10k']:6.1f})   FIR: {a_fir['all']:6.1f} dB "
@@ -96,4 +93,4 @@ def main():
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main() else 1)
+    sys.exit(0 if main(int(sys.argv[1]) if len(sys.argv) > 1 else 44100) else 1)
