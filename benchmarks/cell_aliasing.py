@@ -46,8 +46,8 @@ SECONDS = 2.3
 
 
 def rounded_step_integral(t, a):
-    """int_{-inf}^t of the step rounded by the Poisson kernel of half-width a, minus t_+ at
-    a = 0 (the sharp step)."""
+    """An antiderivative of the step rounded by the Poisson kernel of half-width a (only its
+    differences are used: cell means); at a = 0 the sharp step's, t_+."""
     if a == 0.0:
         return np.maximum(t, 0.0)
     return 0.5 * t + (t * np.arctan(t / a) - 0.5 * a * np.log(a * a + t * t)) / np.pi
@@ -67,22 +67,33 @@ def jumps(n):
     return out
 
 
-def cells_and_truth(a, filtered):
-    n = int(SECONDS * FS)
-    k = np.arange(n, dtype=float)
-    fine_t = np.repeat(k, FINE) + np.tile((np.arange(FINE) + 0.5) / FINE, n)
-    cells = np.zeros(n)
-    truth = np.zeros(n * FINE)
-    a_cells = 0.0 if filtered else a
-    for t0, s in jumps(n):
-        cells += s * (rounded_step_integral(k + 1 - t0, a_cells) - rounded_step_integral(k - t0, a_cells))
+N_CELLS = int(SECONDS * FS)
+
+
+def truth_of(a):
+    """The rounded pulse train at FINE points per cell."""
+    k = np.arange(N_CELLS, dtype=float)
+    fine_t = np.repeat(k, FINE) + np.tile((np.arange(FINE) + 0.5) / FINE, N_CELLS)
+    truth = np.zeros(N_CELLS * FINE)
+    for t0, s in jumps(N_CELLS):
         truth += s * rounded_step(fine_t - t0, a)
+    return truth
+
+
+def cells_of(a, filtered):
+    """The cells: exact cell means of the rounded pulse train, or (``filtered``) the sharp
+    train's cell means through the Poisson taps of half-width a."""
+    k = np.arange(N_CELLS, dtype=float)
+    cells = np.zeros(N_CELLS)
+    a_cells = 0.0 if filtered else a
+    for t0, s in jumps(N_CELLS):
+        cells += s * (rounded_step_integral(k + 1 - t0, a_cells) - rounded_step_integral(k - t0, a_cells))
     if filtered and a > 0.0:
         m = int(math.ceil(6.0 * a))
         taps = np.zeros(2 * m + 1)
         K.poisson_taps(a, m, 2.0 * math.pi * F0 / FS, taps)
         cells = np.convolve(cells, taps, mode="same")
-    return cells, truth
+    return cells
 
 
 @njit(cache=True)
@@ -124,14 +135,12 @@ def main(avals):
           f"(all, below 10 kHz) of the reconstruction, band-limited")
     for a in avals:
         row = [f"a = {a:5.2f} samples:"]
-        yt = None
+        truth = truth_of(a)
+        yt = band_limited_truth(a, h, N_CELLS)
         for filtered in (False, True):
             if filtered and a == 0.0:
                 continue
-            cells, truth = cells_and_truth(a, filtered)
-            if yt is None:
-                yt = band_limited_truth(a, h, cells.size)
-            err = reconstruct(cells, FINE) - truth
+            err = reconstruct(cells_of(a, filtered), FINE) - truth
             err[:2 * FINE] = 0.0
             err[-2 * FINE:] = 0.0
             ye = np.convolve(err, h, mode="same")[FINE // 2::FINE]
