@@ -77,9 +77,13 @@ L_ROWS = 18
 A_SHARP = 0.3   # samples: a line whose Poisson half-width is below this passes written jumps sharp
 
 # rows of the taps array: bridge, nut, bridge output core taps; box radii and heights of
-# line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q; T_A: each line's Poisson
-# half-width a in samples (column q; 0 without damping)
-T_BOXR, T_BOXH, T_A, T_ROWS = 3, 4, 7, 8
+# line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q; T_A: line q's constants for
+# its written jumps in columns TJ * q + (TJ_A: the Poisson half-width a in samples, 0 without
+# damping; TJ_S: the core's DC gain; TJ_LAM, TJ_RHO: the Poisson part's scale and
+# normalisation; TJ_P: its DC gain) and in rows T_CH + q, T_CP + q the core's and the
+# Poisson part's cumulative taps (jump_constants)
+T_BOXR, T_BOXH, T_A, T_CH, T_CP, T_ROWS = 3, 4, 7, 8, 11, 14
+TJ, TJ_A, TJ_S, TJ_LAM, TJ_RHO, TJ_P = 8, 0, 1, 2, 3, 4
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
 FIT_RING = 1.0 / 48.0   # time: ring width of the lines' staircases (fit_line_gains)
 MAX_BOXES = 64
@@ -417,9 +421,10 @@ def recon_cell(buf, row, i, mask):
 
     In a filtered line (rows L_YB .. L_YO), a jump recorded where it was written (mark_jump,
     kept sharp by jump_corrections) is not searched for: within two cells of one, the
-    jumps' cell means are taken out, the rest is reconstructed as above, and the jumps are
-    put back where they are (kind 1 in the jump's own cell, with the linear part of the
-    rest's PPM parabola, of the same mean).  Harten's test misses most of the jumps the bow
+    jumps' cell means are taken out, the rest is reconstructed as above (Harten's test still
+    finds the jumps nobody recorded: a written state's), and the jumps are put back where
+    they are (kind 1 in the jump's own cell, with the linear part of the rest's parabola, of
+    the same mean).  Harten's test misses most of the jumps the bow
     writes: the slip that follows a release makes their sides steep.
     """
     am2 = buf[row, ring_ix(i - 2, mask)]
@@ -433,10 +438,12 @@ def recon_cell(buf, row, i, mask):
         off = 0.0
         jin = 0.0
         tin = 0.0
+        found = False
         for c in range(i - 2, i + 3):
             J = buf[jrow, ring_ix(c, mask)]
             if J == 0.0:
                 continue
+            found = True
             # the recorded jumps' cell means taken out, the rest reconstructed, the jumps
             # put back where they are
             t = buf[trow, ring_ix(c, mask)]
@@ -457,8 +464,9 @@ def recon_cell(buf, row, i, mask):
             sl = p1 + p2 * (1.0 - 2.0 * tin)
             l0 = a0 - 0.5 * sl + off
             return 1, l0, sl, 0.0, l0 + jin, sl, tin
-        k, p0, p1, p2, q0, q1, th = cell_shape(am2, am1, a0, a1, a2)
-        return k, p0 + off, p1, p2, q0 + off if k == 1 else q0, q1, th
+        if found:
+            k, p0, p1, p2, q0, q1, th = cell_shape(am2, am1, a0, a1, a2)
+            return k, p0 + off, p1, p2, q0 + off if k == 1 else q0, q1, th
     return cell_shape(am2, am1, a0, a1, a2)
 
 
@@ -600,6 +608,46 @@ def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
 
 
 @njit(cache=CACHE, _nrt=False)
+def jump_constants(taps, q, m):
+    """Line q's constants for jump_corrections, computed when its taps change: the core's
+    DC gain S and cumulative taps (T_CH), and for a kernel wider than A_SHARP the Poisson
+    part of its core: the core is h_j = lam P_a^bl(j) - const (the staircase's first level
+    subtracted), lam from its centre, the band-limited P_a's cumulative samples (T_CP), their
+    sum, and rho: that sum over the continuous P_a's mass on |t| < m + 1/2."""
+    c = TJ * q
+    a = taps[T_A, c + TJ_A]
+    acc = 0.0
+    for j in range(2 * m + 1):
+        taps[T_CH + q, j] = acc
+        acc += taps[q, j]
+    taps[T_A, c + TJ_S] = acc
+    taps[T_A, c + TJ_LAM] = 0.0
+    taps[T_A, c + TJ_RHO] = 0.0
+    taps[T_A, c + TJ_P] = 0.0
+    if a >= A_SHARP and m >= 1:
+        taps[T_A, c + TJ_LAM] = (taps[q, m] - taps[q, m + 1]) / (poisson_bl(a, 0) - poisson_bl(a, 1))
+        acc = 0.0
+        for j in range(-m, m + 1):
+            taps[T_CP + q, j + m] = acc
+            acc += poisson_bl(a, j)
+        taps[T_A, c + TJ_P] = acc
+        taps[T_A, c + TJ_RHO] = acc / (2.0 * math.atan((m + 0.5) / a) / math.pi)
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def cumulative_weight(taps, row, total, m, dk, th):
+    """sum_i w_i h_i over |i| <= m with w_i = 1 for i < dk, 1 - th at i = dk, 0 after: the
+    response of taps h (cumulative in ``row``, sum ``total``) to a jump's cell means."""
+    if dk > m:
+        return total
+    if dk < -m:
+        return 0.0
+    lo = taps[row, dk + m]
+    hi = taps[row, dk + m + 1] if dk < m else total
+    return lo + (1.0 - th) * (hi - lo)
+
+
+@njit(cache=CACHE, _nrt=False)
 def jump_corrections(buf, xrow, yrow, taps, trow, m, k0, k1, mask):
     """Filter the jumps written into x (mark_jump) as jumps, not as cell means.
 
@@ -611,28 +659,22 @@ def jump_corrections(buf, xrow, yrow, taps, trow, m, k0, k1, mask):
     train, at every half-width of the kernel; this is what made a 1x note less clean than a
     2x one).  Cells k0 .. k1 are corrected for each jump of x within the core's reach:
     the taps' response to the jump's cell means is replaced by the jump's exact cell means
-    through the kernel itself:
-    * a line whose Poisson half-width a (taps[T_A]) is below A_SHARP samples keeps the
-      jump sharp, with the core's DC gain S = sum_j h_j, and records it (size J S, position)
-      in the filtered row's jump rows, so that recon_cell reads it where it is;
-    * a wider kernel rounds it: the Poisson part of the core (h_j = lam P_a^bl(j) - const,
-      the staircase's first level subtracted) acts as the continuous P_a on |t| < m + 1/2,
-      scaled to the taps' own DC, so the correction vanishes beyond the core.
+    through the kernel itself (constants: jump_constants):
+    * a line whose Poisson half-width a is below A_SHARP samples keeps the jump sharp, with
+      the core's DC gain S = sum_j h_j, and records it (size J S, position) in the filtered
+      row's jump rows, so that recon_cell reads it where it is;
+    * a wider kernel rounds it: the Poisson part of the core (h_j = lam P_a^bl(j) - const)
+      acts as the continuous P_a on |t| < m + 1/2, scaled to the taps' own DC, so the
+      correction vanishes beyond the core.
     """
-    a = taps[T_A, trow]
+    c0 = TJ * trow
+    a = taps[T_A, c0 + TJ_A]
     sharp = a < A_SHARP
-    S = 0.0
-    for j in range(-m, m + 1):
-        S += taps[trow, j + m]
+    S = taps[T_A, c0 + TJ_S]
+    lam = taps[T_A, c0 + TJ_LAM]
+    rho = taps[T_A, c0 + TJ_RHO]
+    sP = taps[T_A, c0 + TJ_P]
     R = m + 0.5
-    lam = 0.0
-    rho = 0.0
-    if not sharp and m >= 1:
-        lam = (taps[trow, m] - taps[trow, m + 1]) / (poisson_bl(a, 0) - poisson_bl(a, 1))
-        sP = 0.0
-        for i in range(-m, m + 1):
-            sP += poisson_bl(a, i)
-        rho = sP / (2.0 * math.atan(R / a) / math.pi)
     q = 1 if xrow == L_XN else 0
     jy = L_JY + yrow - L_YB
     ty = L_TY + yrow - L_YB
@@ -647,19 +689,14 @@ def jump_corrections(buf, xrow, yrow, taps, trow, m, k0, k1, mask):
         for k in range(max(k0, c - m - 1), min(k1, c + m + 1) + 1):
             # the taps' response to the jump's cell means (1 - th in cell c, 1 after it)
             dk = k - c
-            disc = 0.0
-            discp = 0.0
-            for i in range(-m, m + 1):
-                w = 1.0 if i < dk else (1.0 - th if i == dk else 0.0)
-                disc += w * taps[trow, i + m]
-                if not sharp:
-                    discp += w * poisson_bl(a, i)
+            disc = cumulative_weight(taps, T_CH + trow, S, m, dk, th)
             if sharp:
                 exact = S if dk > 0 else (S * (1.0 - th) if dk == 0 else 0.0)
                 if dk == 0:
                     buf[jy, ring_ix(k, mask)] = J * S
                     buf[ty, ring_ix(k, mask)] = th
             else:
+                discp = cumulative_weight(taps, T_CP + trow, sP, m, dk, th)
                 exact = disc + lam * (rho * (psi_core(k + 1 - tj, a, R) - psi_core(k - tj, a, R)) - discp)
             buf[yrow, ring_ix(k, mask)] += J * (exact - disc)
 
@@ -678,15 +715,23 @@ def psi_core(x, a, R):
     return 2.0 * R * fR + 2.0 * fR * (x - R)
 
 
+JUMP_CANCEL = 1e-9   # a recorded jump this small against the jumps it is made of is rounding
+JUMP_TINY = 1e-12    # ... or this small against the waves it sits on
+
+
 @njit(cache=CACHE, _nrt=False)
-def mark_jump(buf, q, n, th, J, mask):
-    """Record a jump J of the outgoing wave of line q at theta inside step n (jumps at the
-    same theta add up; of two elsewhere in one step the larger is kept, the other stays in
-    the cell mean only)."""
+def mark_jump(buf, q, n, th, J, tol, mask):
+    """Record a jump J of the outgoing wave of line q at theta inside step n if it is larger
+    than ``tol`` (jumps at the same theta add up; of two elsewhere in one step the larger is
+    kept, the other stays in the cell mean only).  A jump within rounding of zero is none:
+    recorded, it would turn its cell's reconstruction from a parabola into two lines by
+    chance (recon_cell)."""
     r = ring_ix(n, mask)
-    if buf[L_JX + q, r] != 0.0 and abs(buf[L_TX + q, r] - th) < 1e-9:
-        buf[L_JX + q, r] += J
-    elif abs(J) > abs(buf[L_JX + q, r]):
+    old = buf[L_JX + q, r]
+    if old != 0.0 and abs(buf[L_TX + q, r] - th) < 1e-9:
+        s = old + J
+        buf[L_JX + q, r] = s if abs(s) > tol + JUMP_CANCEL * abs(old) else 0.0
+    elif abs(J) > tol and abs(J) > abs(old):
         buf[L_JX + q, r] = J
         buf[L_TX + q, r] = th
 
@@ -695,11 +740,19 @@ def mark_jump(buf, q, n, th, J, mask):
 def mark_line_jumps(buf, cells, n, th, dlam, mask):
     """Record the outgoing jumps at a sub-cell jump of the incoming lines at theta: each
     line's outgoing wave is minus the other line's incoming plus d lambda (end_step), so it
-    jumps by minus the other line's jump plus ``dlam`` (d times the jump of lambda)."""
-    dmb = line_at(cells, 0, th, True) - line_at(cells, 0, th, False)
-    dmn = line_at(cells, 1, th, True) - line_at(cells, 1, th, False)
-    mark_jump(buf, 0, n, th, dlam - dmn, mask)
-    mark_jump(buf, 1, n, th, dlam - dmb, mask)
+    jumps by minus the other line's jump plus ``dlam`` (d times the jump of lambda).  In
+    stick the bow reflects an incoming jump whole: the transmitted dlam - (incoming) cancels
+    to rounding (JUMP_CANCEL of its parts, JUMP_TINY of the waves), and is not recorded."""
+    bl = line_at(cells, 0, th, False)
+    br = line_at(cells, 0, th, True)
+    nl = line_at(cells, 1, th, False)
+    nr = line_at(cells, 1, th, True)
+    dmb = br - bl
+    dmn = nr - nl
+    tol = max(JUMP_CANCEL * (abs(dlam) + abs(dmb) + abs(dmn)),
+              JUMP_TINY * (abs(bl) + abs(br) + abs(nl) + abs(nr)))
+    mark_jump(buf, 0, n, th, dlam - dmn, tol, mask)
+    mark_jump(buf, 1, n, th, dlam - dmb, tol, mask)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -995,7 +1048,7 @@ def line_loss(a, delay, theta1, target1, dt, mmax, taps, q, xi_, work, ring, rma
             taps[hrow, b] /= h0
     xi_[XI_MB + q] = mc
     xi_[XI_NBOXB + q] = nbox
-    taps[T_A, q] = a
+    taps[T_A, TJ * q + TJ_A] = a
     xi_[XI_REACHB + q] = int(math.ceil(taps[rrow, nbox - 1])) + 1 if nbox > 0 else mc
     return line_gain(taps, q, mc, nbox, theta1)
 
@@ -1393,10 +1446,17 @@ def fit_copy(taps, xi_, tab, tint, to_table):
                 tab[q, j] = taps[q, j]
             else:
                 taps[q, j] = tab[q, j]
-        if to_table:
-            tab[T_A, q] = taps[T_A, q]
-        else:
-            taps[T_A, q] = tab[T_A, q]
+        for row in (T_CH + q, T_CP + q):
+            for j in range(2 * tint[q] + 1):
+                if to_table:
+                    tab[row, j] = taps[row, j]
+                else:
+                    taps[row, j] = tab[row, j]
+        for j in range(TJ * q, TJ * q + TJ):
+            if to_table:
+                tab[T_A, j] = taps[T_A, j]
+            else:
+                taps[T_A, j] = tab[T_A, j]
     for q in range(2):
         for b in range(tint[3 + q]):
             for row in (T_BOXR + 2 * q, T_BOXH + 2 * q):
@@ -1513,7 +1573,7 @@ def truncated_loss(beta, om, dt, delay, mmax, theta1, taps, q, xi_):
     if a > A_TINY:
         m = min(mmax, int(math.ceil(6.0 * a)), max(1, int(T_CORE / dt)), int(math.floor(delay)) - 4)
     poisson_taps(a, m, theta1, taps[q])
-    taps[T_A, q] = a if a > A_TINY else 0.0
+    taps[T_A, TJ * q + TJ_A] = a if a > A_TINY else 0.0
     xi_[XI_MB + q] = m
 
 
@@ -1561,6 +1621,8 @@ def loss_filters(beta, om, dt, db, dn, do, mmax, taps, xi_, work):
         truncated_loss(beta, om, dt, dn, mmax, theta1, taps, 1, xi_)
         xi_[XI_REACHB] = xi_[XI_MB]
         xi_[XI_REACHN] = xi_[XI_MN]
+    for q in range(3):
+        jump_constants(taps, q, xi_[XI_MB + q])
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -2384,11 +2446,15 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                     return ERR_EVENTS
                 ev_t[ne] = t0 + (th + z_e * span) * dts
                 ev_k[ne] = EV_STICK if nxt == 0 else EV_SLIP
-                ev_lb[ne] = fr_lambda(we, d, law, r, vc, hs, br)
+                # a slip branch ends at its fold, w = +-g_min: lambda = +-phi(h*) in closed form
+                # (the root there is a double one, and fr_lambda(we) would carry its
+                # sqrt(rounding) into the switch's recorded jump)
+                ev_lb[ne] = fr_lambda(we, d, law, r, vc, hs, br) if br == 0 else br * fr_phi(hs, law, r, vc)
                 ev_la[ne] = fr_lambda(we, d, law, r, vc, hs, nxt)
                 if not const:                  # the switch's jump d (lambda+ - lambda-) leaves both ways
-                    mark_jump(buf, 0, n, th + z_e * span, d * (ev_la[ne] - ev_lb[ne]), mask)
-                    mark_jump(buf, 1, n, th + z_e * span, d * (ev_la[ne] - ev_lb[ne]), mask)
+                    dsw = d * (ev_la[ne] - ev_lb[ne])
+                    mark_jump(buf, 0, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
+                    mark_jump(buf, 1, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
                 ne += 1
                 br = nxt
                 z = z_e

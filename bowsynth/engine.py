@@ -778,7 +778,7 @@ def _control_block(voice: Voice, controls: Mapping[str, Any] | None, t: np.ndarr
 
 def simulate(model: str, params, duration: float, *, dt: float,
              controls: Mapping[str, Any] | None = None, outputs=None,
-             block_size: int = 256) -> Result:
+             block_size: int = 256, bandlimit: bool = False) -> Result:
     """Simulate a bowed string in dimensionless time, from rest.
 
     Parameters
@@ -804,6 +804,11 @@ def simulate(model: str, params, duration: float, *, dt: float,
         Signal names to return (default: all of ``SIGNALS``).
     block_size : int
         Engine block length; the output does not depend on it.
+    bandlimit : bool
+        ``exact``: the bridge force band-limited (as :class:`Voice`), its lag removed so that
+        it lines up with the other signals; for audio analysis of the exact model's sharp
+        corners (their point values alias: ``analyze``'s audio period of the point values
+        of the default Helmholtz note is 0.26 cent off).  False (default): point values.
     """
     duration = number(duration, "duration", 0.0, math.inf, True, True, what="dimensionless time")
     block_size = integer(block_size, "block_size", 1, MAX_BLOCK)
@@ -814,7 +819,7 @@ def simulate(model: str, params, duration: float, *, dt: float,
             raise ParameterError(f"unknown output {quote(nm)}; known: {', '.join(SIGNALS)}")
     want_bridge = "bridge_force" in names
     voice = Voice(model, params, dt=dt, bridge_output=want_bridge,
-                  harmonics=None if want_bridge else 0)
+                  harmonics=None if want_bridge else 0, bandlimit=bool(bandlimit))
     steps = duration / voice.dt
     if steps > MAX_SAMPLES:
         raise ParameterError(f"duration = {duration:g} is {steps:.3g} steps of dt = {voice.dt:g}; "
@@ -828,7 +833,8 @@ def simulate(model: str, params, duration: float, *, dt: float,
         # size the delay lines for the smallest step
         need = 2.0 / ctrl[K.C_DT].min()
         if need > voice.longest:
-            voice = Voice(model, params, dt=dt, bridge_output=want_bridge, max_delay=need)
+            voice = Voice(model, params, dt=dt, bridge_output=want_bridge, max_delay=need,
+                          bandlimit=voice.bandlimit)
     if controls and "dt" in controls:
         # a time-varying step (a pitch glide): the sample times are its running sum
         t = np.concatenate(([0.0], np.cumsum(ctrl[K.C_DT][:-1])))
@@ -840,6 +846,12 @@ def simulate(model: str, params, duration: float, *, dt: float,
         out, ev = voice._advance(stop - start, np.ascontiguousarray(ctrl[:, start:stop]))
         sig[:, start:stop] = out
         evs.append(ev)
+    lag = voice.latency
+    if lag:
+        # the band-limited bridge force's last ``lag`` samples: the controls held after the end
+        out, _ = voice._advance(lag, np.ascontiguousarray(np.repeat(ctrl[:, -1:], lag, axis=1)))
+        bf = SIGNALS.index("bridge_force")
+        sig[bf] = np.concatenate((sig[bf, lag:], out[bf]))
     events = np.concatenate(evs) if evs else np.empty(0, dtype=EVENT_DTYPE)
     return Result(t=t, signals={nm: sig[SIGNALS.index(nm)] for nm in names}, events=events,
                   model=model, params=voice.params)

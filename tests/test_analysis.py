@@ -16,8 +16,22 @@ HYP = {"law": "hyperbolic", "ratio": 0.5, "vc": 0.05}
 DT = 2 * 220 / 48000
 
 
-def _exact(mu, v0=0.1, xi=0.2, beta=0.01, T=100.0, friction=HYP, model="exact", **kw):
-    return simulate(model, dict(mu=mu, v0=v0, xi=xi, beta=beta, friction=friction, **kw), T, dt=DT)
+def _exact(mu, v0=0.1, xi=0.2, beta=0.01, T=100.0, friction=HYP, model="exact", bandlimit=False, **kw):
+    return simulate(model, dict(mu=mu, v0=v0, xi=xi, beta=beta, friction=friction, **kw), T, dt=DT,
+                    bandlimit=bandlimit)
+
+
+def test_simulate_band_limited_bridge_force_lines_up():
+    """bandlimit=True changes the bridge force alone, and removes its lag: the same motion
+    and events, and a bridge force that lines up with the point values to a sample."""
+    p, b = _exact(0.8, T=30.0), _exact(0.8, T=30.0, bandlimit=True)
+    assert np.array_equal(p.events, b.events)
+    assert np.array_equal(p.signals["friction"], b.signals["friction"])
+    x, y = p.signals["bridge_force"][1000:-20], b.signals["bridge_force"][1000:-20]
+    lags = np.arange(-3, 4)
+    c = [np.dot(y[10:-10], np.roll(x, k)[10:-10]) for k in lags]
+    assert lags[int(np.argmax(c))] == 0
+    assert np.sqrt(np.mean((x - y) ** 2)) < 0.05 * np.sqrt(np.mean(x ** 2))
 
 
 def test_period_against_the_exact_waveguide():
@@ -38,12 +52,14 @@ def test_period_against_the_exact_waveguide():
 
 
 def test_audio_and_event_periods_agree():
-    r = _exact(0.8)
+    # the audio period of the band-limited bridge force: the point values of the exact
+    # model's sharp corners alias, and their audio period is 0.26 cent off at this point
+    r = _exact(0.8, bandlimit=True)
     a = analyze(r, f0_hz=220.0)
     assert a.regime == "helmholtz" and a.motion_releases == 1
-    # the string is a little flat (measured +1.66 cents at this point, docs/rom-vs-string.md: +1.7)
+    # the string is a little flat (measured +1.61 cents at this point, docs/rom-vs-string.md: +1.7)
     assert 1.0 < a.cents < 2.5
-    assert abs(1200 * math.log2(a.period_audio / a.period)) < 0.1    # measured 0.05 cent
+    assert abs(1200 * math.log2(a.period_audio / a.period)) < 0.1    # measured 0.009 cent
     assert a.f0_hz == pytest.approx(220.0 * 2 / period0(0.01) * 2 ** (-a.cents / 1200), rel=1e-12)
     assert a.nominal_period == period0(0.01)
     assert 0.0 < a.time_to_steady < 60.0 and a.amplitude > 0

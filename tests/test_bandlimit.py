@@ -194,14 +194,39 @@ def test_latency_is_checked():
     assert Voice("rom", p, dt=0.01, bandlimit=True).latency == 0
 
 
+def _harmonic_lag_and_level(a, b, fs, f_top=10000.0):
+    """Sub-sample lag of a behind b (samples) and their level ratio, at b's harmonics below
+    f_top: the cross-spectrum's phase at each harmonic over 2 pi f, averaged with the
+    harmonics' amplitudes as weights, and the ratio of the harmonics' energies."""
+    from scipy.signal.windows import blackmanharris
+    w = blackmanharris(a.size)
+    A = np.fft.rfft((a - a.mean()) * w)
+    B = np.fft.rfft((b - b.mean()) * w)
+    f = np.fft.rfftfreq(a.size, 1.0 / fs)
+    P = np.abs(B) ** 2
+    lo = np.flatnonzero((f > 150.0) & (f < 300.0))
+    f0 = f[lo[np.argmax(P[lo])]]
+    bins = []
+    for k in range(1, int(f_top / f0) + 1):
+        j = int(round(k * f0 / f[1]))
+        bins.append(j - 3 + int(np.argmax(P[j - 3:j + 4])))
+    bins = np.array(bins)
+    lag = -np.angle(A[bins] * np.conj(B[bins])) / (2 * np.pi * f[bins]) * fs
+    wt = np.abs(B[bins])
+    return float(np.sum(lag * wt) / wt.sum()), float(np.sqrt(np.sum(np.abs(A[bins]) ** 2) / np.sum(P[bins])))
+
+
 def test_render_runs_without_oversampling_and_is_aligned():
     # the default note band-limited at 1x against its point values at 1x (the same model and
     # step, only the output stage and its lag differ), and at 4x against the FIR decimation:
     # the lag is removed, so each pair lines up to a fraction of a sample.  (Renders at
     # different steps are no reference for the alignment: the attack leaves 1x, 2x, 4x and
-    # 8x up to 3 samples apart in phase, 8-21 % rms, at the same steady pitch.)
+    # 8x up to 3 samples apart in phase, 8-21 % rms, at the same steady pitch.)  The lag and
+    # level are measured at the harmonics below 10 kHz: the rest of the difference is the
+    # point values' aliases (the exact model's corners are sharp: at 1x they differ from the
+    # band-limited output by 2.0 % rms, spread evenly over the band).
     kw = dict(body="none", highpass=0.0, normalize=None, gain=0.0, release=0.0)
-    for os_, bound in ((1, 0.02), (4, 0.005)):
+    for os_ in (1, 4):
         rb = render_full("default", 0.3, fs=44100, oversample=os_, **kw)
         assert rb.info["oversample"] == os_ and rb.info["bandlimited"]
         rp = render_full("default", 0.3, fs=44100, oversample=os_, bandlimit=False, **kw)
@@ -209,6 +234,10 @@ def test_render_runs_without_oversampling_and_is_aligned():
         lags = np.arange(-3, 4)
         c = [np.dot(a[10:-10], np.roll(b, k)[10:-10]) for k in lags]
         assert lags[int(np.argmax(c))] == 0
-        # measured 0.8 % (1x: the point values' aliases) and 0.08 % (4x)
-        assert np.sqrt(np.mean((a - b) ** 2)) < bound * np.sqrt(np.mean(b ** 2))
+        lag, level = _harmonic_lag_and_level(a, b, 44100.0)
+        assert abs(lag) < 0.02            # measured -0.003 (1x) and -0.007 sample (4x)
+        assert abs(level - 1.0) < 1e-3    # measured 5e-5 and 7e-5
+        if os_ > 1:
+            # measured 0.39 %
+            assert np.sqrt(np.mean((a - b) ** 2)) < 0.005 * np.sqrt(np.mean(b ** 2))
     assert render_full("default", 0.3, fs=44100, **kw).info["oversample"] == 1
