@@ -756,16 +756,17 @@ def mark_line_jumps(buf, cells, n, th, dlam, mask):
 
 
 @njit(cache=CACHE, _nrt=False)
-def line_jumps_at(cells, th):
-    """Whether a line's reconstruction over the step jumps at theta: a sub-cell jump (kind 1)
-    or a jump between its two cells (a jump that arrived on a cell boundary, e.g. one written
-    at a step's start)."""
+def line_jumps_at(cells, th, xi_):
+    """Whether a line's reconstruction over the step jumps at theta: a sub-cell jump (kind 1),
+    or in a line without loss (its filter the identity) a jump between its two cells: a jump
+    written at a step's start stays on the cell boundary there, where Harten's test cannot
+    see it (a lossy line's filter spreads it into its cells)."""
     for q in range(2):
         j0 = 2 * q
         for j in range(j0, j0 + 2):
             if cells[j, 0] == 1 and abs(cells[j, 6] + cells[j, 7] - th) < 1e-12:
                 return True
-        if abs(cells[j0 + 1, 7] - th) < 1e-12:
+        if xi_[XI_MB + q] == 0 and abs(cells[j0 + 1, 7] - th) < 1e-12:
             _vl, _sl, vr, _sr, _c = cell_ends(cells, j0)
             vl, _sl, _v1, _s1, _c = cell_ends(cells, j0 + 1)
             if vl != vr:
@@ -2317,7 +2318,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                         for q3 in range(q2):
                             if abs(bps[q3] - tq) < 1e-12:
                                 seen = True
-                        if not seen and line_jumps_at(cells, tq):
+                        if not seen and line_jumps_at(cells, tq, xi_):
                             wl = v0 + line_at(cells, 0, tq, False) + line_at(cells, 1, tq, False)
                             wr = v0 + line_at(cells, 0, tq, True) + line_at(cells, 1, tq, True)
                             mark_line_jumps(buf, cells, n, tq, d * (fr_lambda(wr, d, law, r, vc, hs, br)
@@ -2403,7 +2404,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 continue
             # contact at the start of the piece (a jump of w or a control change may move it)
             nb = fr_resolve(wa, d, gm, br)
-            if th > 0.0 and not const and line_jumps_at(cells, th):
+            if th > 0.0 and not const and line_jumps_at(cells, th, xi_):
                 mark_line_jumps(buf, cells, n, th, d * (fr_lambda(wa, d, law, r, vc, hs, nb if br != BRANCH_FREE
                                                                   else br) - xf[XF_LAM]), mask)
             if nb != br and br != BRANCH_FREE:

@@ -535,13 +535,14 @@ def test_bank_performance_is_the_per_string_path():
     hashes above hold for ``bandlimit=False``, the band-limited ones are pinned beside them
     (tests/test_bandlimit.py checks the band-limited bank against lone voices).  Both
     re-pinned for issue 11's delays at the undamped speed, and for the reconstruction's
-    products instead of divisions (rounding; tests/test_render_pinned.py)."""
+    products instead of divisions (rounding; tests/test_render_pinned.py), and for the
+    jumps recorded where the bow writes them (tests/test_render_pinned.py)."""
     from pathlib import Path
     ex = Path(__file__).resolve().parents[1] / "examples" / "midi"
-    pinned = {"double_stops.mid": ("d0de01c5709940e8ce14758b10c183fcf951edc1eb073cee728df3314b1d8f4a",
-                                   "acb70daacd269df363bfaf9e97eba350f5c61fd51c4f3a86c77a9228929d75a8"),
-              "legato_bend.mid": ("5a3db440823173b622f96ceb49369cb9caef96e10756257394939d72975f4cac",
-                                  "b8380c9635e09b01e84af8f8294668db13d1dbdd6dd2b2554be002f6912674e7")}
+    pinned = {"double_stops.mid": ("a84319b49d175ab13888991204db84dfa0c8a6c31a93b30c11fd667a70a6a686",
+                                   "3f18078a867f2ee8e0acc31cc8d593fa8d008eea9f92e5a7543b227cdce091b2"),
+              "legato_bend.mid": ("a24f899e05fe2ed68748a7c97a19b4e6e66cfc408419d9857710ebe3ffeb2a70",
+                                  "57b95dbff1adbede3683edd8e6488f90b90c60bec4862fd47870723b2475a0b8")}
     for name, (sha, sha_bl) in pinned.items():
         if not (ex / name).exists():
             pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")

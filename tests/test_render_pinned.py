@@ -49,6 +49,12 @@ cell reconstruction multiplies by 1/12, 1/6 and 1/3 instead of dividing (the div
 on every step's critical path; ``_kernels.recon_cell``, ``cell_integral``).  Renders of 1-2 s
 (default, vibrato + glissando, paper, cello, bass; point values and band-limited) moved by
 at most 4e-11 of their peak, 1e-13 to 1e-12 for most; the rom's hash stands.
+
+Re-pinned a sixth time, on purpose, for a change of the exact model's lines (issue 11,
+item 3: the jumps the bow writes are recorded where it writes them and filtered as jumps,
+``_kernels.mark_jump``, ``jump_corrections``, ``recon_cell``; docs/engine.md).  The
+default A3 at 48 kHz, band-limited at 1x, has -52.8 dB of non-harmonic energy instead of
+-48.3 (``benchmarks/aliasing.py``); the rom's hash stands.
 """
 import hashlib
 
@@ -60,24 +66,24 @@ from bowsynth.audio import render, render_full
 
 PINNED = {
     "default": (dict(preset="default", duration=0.3),
-                "01daf6402a3edddc9fc92c9706bebeb865d3d1f3b6a065d575e0bd65134b48f2"),
+                "281669e9660bbb537828aaccd58800622a9c5e7a4300b1e1d1cf2cfc32be0f4c"),
     "vib_gliss": (dict(preset="violin_a", duration=0.4,
                        controls={"pitch": "0:0, 0.1:0, 0.3:2", "vibrato_rate": 6.0,
                                  "vibrato_depth": "0:0, 0.1:20"}),
-                  "708ac34852b398a0c9392805400ac000fbbe3ce150197d5b713eb7b45679a925"),
+                  "f7231e3058418e8004aa3c84b51a28cefcf766b5e0eae0759db01882c7382058"),
     "rom": (dict(preset="default", duration=0.15, model="rom"),
             "28ae6953338bbbd78a291a6f57c724d75371980dc89ce0ea469892e0af71866e"),
     "paper": (dict(preset="paper_linear_vw", duration=0.2, gain=0.0),
-              "1086383d22e354a5b63ee0448bc9081f5ce060439d91eda5205215ccf2f742e7"),
+              "107332022d659d15f1467507a7e34341f079a67aee5aa2fc5c18c8637de3fbc7"),
     "cello_body_friction": (dict(preset="cello_c", duration=0.3, output="friction"),
-                            "ba2f1bc4ab323a55231fb3e4294726a4f090e201433ab802256b56ba791fc94e"),
+                            "f0caa08958b28104db5218777f7b9123f156e9f95944f6151eab4e98308c707b"),
 }
 
 
 PINNED_BANDLIMITED = {
-    "default": "ca5817bdd1e4ec698c43e5f5ed20b30122b8d351a3c877f4d80e1d3f1d4d7148",
-    "vib_gliss": "cb6ff6ebc6cdb290a5e4d79eca469b56df1ba7064856c9243bd0886389cc09a8",
-    "paper": "46f022a58ce41237a8d82ac8ded12c4d7ff49e02feb2b1c1130874d3dd0fe51b",
+    "default": "56c2f156f354fac73f3921f8fb82f244b9d9ae1c19974b53026080b6fab4d8dc",
+    "vib_gliss": "c851e2c63fa28946a7461c5750f96ec7eed5c1175c2497a9036b8acc05c671c0",
+    "paper": "b3191ff4db5b7b9874cf7f0e7fe59e9a160ace3e0ca0c7cb9e7cdd6698fe44c7",
 }
 
 
