@@ -738,7 +738,7 @@ def mark_jump(buf, q, n, th, J, tol, mask):
 
 @njit(cache=CACHE, _nrt=False)
 def mark_line_jumps(buf, cells, n, th, dlam, mask):
-    """Record the outgoing jumps at a sub-cell jump of the incoming lines at theta: each
+    """Record the outgoing jumps at a jump of the incoming lines at theta (line_jumps_at): each
     line's outgoing wave is minus the other line's incoming plus d lambda (end_step), so it
     jumps by minus the other line's jump plus ``dlam`` (d times the jump of lambda).  In
     stick the bow reflects an incoming jump whole: the transmitted dlam - (incoming) cancels
