@@ -53,12 +53,15 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 # exact model: integer state slots
 (XI_N, XI_BRANCH, XI_KB, XI_KN, XI_KO, XI_MB, XI_MN, XI_MO, XI_RECON, XI_NBOXB, XI_NBOXN,
  XI_REACHB, XI_REACHN, XI_WORK, XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX,
- XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL, XI_HWB, XI_HWN, XI_SPEC, XI_LEN) = range(26)
+ XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL, XI_HWB, XI_HWN, XI_SPEC, XI_JNEWB, XI_JNEWN,
+ XI_LEN) = range(28)
 # (XI_HWB, XI_HWN: the highest cell of the bridge and nut lines a step has needed; cells
 #  filtered beyond it were filtered ahead, XI_SPEC = 1 allows that: exact_prepare)
 # (XI_WORK: operations spent in the loss fits (passivity grids, least squares), summed; see exact_tension)
 # (XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX: the fit table and the refit budget, see loss_update)
 # (XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL: the band-limited bridge output, see bridge_output)
+# (XI_JNEWB, XI_JNEWN: the newest cell of the bridge and nut lines a jump was recorded in, or an
+#  earlier one: filtered_upto skips jump_corrections for cells no recorded jump can reach)
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
 # (XF_C: wave speed sqrt(T) of the Kirchhoff-Carrier string; XF_PB, XF_PN, XF_PO: its read positions)
@@ -80,10 +83,10 @@ A_SHARP = 0.3   # samples: a line whose Poisson half-width is below this passes 
 # line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q; T_A: line q's constants for
 # its written jumps in columns TJ * q + (TJ_A: the Poisson half-width a in samples, 0 without
 # damping; TJ_S: the core's DC gain; TJ_LAM, TJ_RHO: the Poisson part's scale and
-# normalisation; TJ_P: its DC gain) and in rows T_CH + q, T_CP + q the core's and the
-# Poisson part's cumulative taps (jump_constants)
+# normalisation; TJ_P: its DC gain; TJ_FR, TJ_P1R: psi_core's constants) and in rows
+# T_CH + q, T_CP + q the core's and the Poisson part's cumulative taps (jump_constants)
 T_BOXR, T_BOXH, T_A, T_CH, T_CP, T_ROWS = 3, 4, 7, 8, 11, 14
-TJ, TJ_A, TJ_S, TJ_LAM, TJ_RHO, TJ_P = 8, 0, 1, 2, 3, 4
+TJ, TJ_A, TJ_S, TJ_LAM, TJ_RHO, TJ_P, TJ_FR, TJ_P1R = 8, 0, 1, 2, 3, 4, 5, 6
 BOX_RATIO = 1.4    # radius ratio of successive boxes of the loss kernel's staircase
 FIT_RING = 1.0 / 48.0   # time: ring width of the lines' staircases (fit_line_gains)
 MAX_BOXES = 64
@@ -594,15 +597,18 @@ def first_crossing(w0, w1, c, thr, lo, up):
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
-def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask):
+def filtered_upto(buf, xrow, yrow, taps, trow, m, k_hi, kdone, mask, jnew):
     """Compute the loss-filtered cells y[k] = sum_j h_j x[k - j] for kdone < k <= k_hi, then
-    correct them near the jumps written into x (jump_corrections)."""
+    correct them near the jumps written into x (jump_corrections; ``jnew``: the newest cell
+    of x a jump may be recorded in, so that cells out of every jump's reach skip the call)."""
+    jy = L_JY + yrow - L_YB
     for k in range(kdone + 1, k_hi + 1):
         acc = 0.0
         for j in range(-m, m + 1):
             acc += taps[trow, j + m] * buf[xrow, ring_ix(k - j, mask)]
         buf[yrow, ring_ix(k, mask)] = acc
-    if k_hi > kdone:
+        buf[jy, ring_ix(k, mask)] = 0.0          # the filtered cell holds no jump yet
+    if k_hi > kdone and jnew >= kdone - m:
         jump_corrections(buf, xrow, yrow, taps, trow, m, kdone + 1, k_hi, mask)
     return max(kdone, k_hi)
 
@@ -613,7 +619,8 @@ def jump_constants(taps, q, m):
     DC gain S and cumulative taps (T_CH), and for a kernel wider than A_SHARP the Poisson
     part of its core: the core is h_j = lam P_a^bl(j) - const (the staircase's first level
     subtracted), lam from its centre, the band-limited P_a's cumulative samples (T_CP), their
-    sum, and rho: that sum over the continuous P_a's mass on |t| < m + 1/2."""
+    sum, rho: that sum over the continuous P_a's mass on |t| < m + 1/2, and psi_core's
+    constants for R = m + 1/2."""
     c = TJ * q
     a = taps[T_A, c + TJ_A]
     acc = 0.0
@@ -632,6 +639,9 @@ def jump_constants(taps, q, m):
             acc += poisson_bl(a, j)
         taps[T_A, c + TJ_P] = acc
         taps[T_A, c + TJ_RHO] = acc / (2.0 * math.atan((m + 0.5) / a) / math.pi)
+        R = m + 0.5
+        taps[T_A, c + TJ_FR] = math.atan(R / a) / math.pi
+        taps[T_A, c + TJ_P1R] = (R * math.atan(R / a) - 0.5 * a * math.log(a * a + R * R)) / math.pi
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
@@ -671,46 +681,56 @@ def jump_corrections(buf, xrow, yrow, taps, trow, m, k0, k1, mask):
     a = taps[T_A, c0 + TJ_A]
     sharp = a < A_SHARP
     S = taps[T_A, c0 + TJ_S]
-    lam = taps[T_A, c0 + TJ_LAM]
-    rho = taps[T_A, c0 + TJ_RHO]
-    sP = taps[T_A, c0 + TJ_P]
     R = m + 0.5
     q = 1 if xrow == L_XN else 0
     jy = L_JY + yrow - L_YB
     ty = L_TY + yrow - L_YB
-    for k in range(k0, k1 + 1):
-        buf[jy, ring_ix(k, mask)] = 0.0
     for c in range(max(0, k0 - m - 1), k1 + m + 2):
         J = buf[L_JX + q, ring_ix(c, mask)]
         if J == 0.0:
             continue
         th = buf[L_TX + q, ring_ix(c, mask)]
         tj = c + th
-        for k in range(max(k0, c - m - 1), min(k1, c + m + 1) + 1):
-            # the taps' response to the jump's cell means (1 - th in cell c, 1 after it)
-            dk = k - c
-            disc = cumulative_weight(taps, T_CH + trow, S, m, dk, th)
-            if sharp:
+        ka = max(k0, c - m - 1)
+        if sharp:
+            for k in range(ka, min(k1, c + m + 1) + 1):
+                # the taps' response to the jump's cell means (1 - th in cell c, 1 after
+                # it) replaced by the sharp jump's
+                dk = k - c
+                disc = cumulative_weight(taps, T_CH + trow, S, m, dk, th)
                 exact = S if dk > 0 else (S * (1.0 - th) if dk == 0 else 0.0)
                 if dk == 0:
                     buf[jy, ring_ix(k, mask)] = J * S
                     buf[ty, ring_ix(k, mask)] = th
-            else:
-                discp = cumulative_weight(taps, T_CP + trow, sP, m, dk, th)
-                exact = disc + lam * (rho * (psi_core(k + 1 - tj, a, R) - psi_core(k - tj, a, R)) - discp)
+                buf[yrow, ring_ix(k, mask)] += J * (exact - disc)
+            continue
+        lam = taps[T_A, c0 + TJ_LAM]
+        rho = taps[T_A, c0 + TJ_RHO]
+        sP = taps[T_A, c0 + TJ_P]
+        fR = taps[T_A, c0 + TJ_FR]
+        p1R = taps[T_A, c0 + TJ_P1R]
+        psi_lo = psi_core(ka - tj, a, R, fR, p1R)
+        for k in range(ka, min(k1, c + m + 1) + 1):
+            # ... by the rounded jump's (psi_core at the cell's two ends, the upper one
+            # carried to the next cell)
+            dk = k - c
+            disc = cumulative_weight(taps, T_CH + trow, S, m, dk, th)
+            discp = cumulative_weight(taps, T_CP + trow, sP, m, dk, th)
+            psi_hi = psi_core(k + 1 - tj, a, R, fR, p1R)
+            exact = disc + lam * (rho * (psi_hi - psi_lo) - discp)
+            psi_lo = psi_hi
             buf[yrow, ring_ix(k, mask)] += J * (exact - disc)
 
 
 @njit(cache=CACHE, _nrt=False)
-def psi_core(x, a, R):
+def psi_core(x, a, R, fR, p1R):
     """int_{-inf}^x of the unit step's response to the Poisson kernel P_a(t) = a / (pi (a^2 +
-    t^2)) restricted to |t| < R: the cell means of a rounded jump in closed form."""
+    t^2)) restricted to |t| < R: the cell means of a rounded jump in closed form (fR =
+    atan(R / a) / pi and p1R = (R atan(R / a) - a log(a^2 + R^2) / 2) / pi: jump_constants)."""
     if x <= -R:
         return 0.0
-    fR = math.atan(R / a) / math.pi
     if x <= R:
         p1x = (x * math.atan(x / a) - 0.5 * a * math.log(a * a + x * x)) / math.pi
-        p1R = (R * math.atan(R / a) - 0.5 * a * math.log(a * a + R * R)) / math.pi
         return p1x - p1R + fR * (x + R)
     return 2.0 * R * fR + 2.0 * fR * (x - R)
 
@@ -720,12 +740,13 @@ JUMP_TINY = 1e-12    # ... or this small against the waves it sits on
 
 
 @njit(cache=CACHE, _nrt=False)
-def mark_jump(buf, q, n, th, J, tol, mask):
+def mark_jump(buf, xi_, q, n, th, J, tol, mask):
     """Record a jump J of the outgoing wave of line q at theta inside step n if it is larger
     than ``tol`` (jumps at the same theta add up; of two elsewhere in one step the larger is
     kept, the other stays in the cell mean only).  A jump within rounding of zero is none:
     recorded, it would turn its cell's reconstruction from a parabola into two lines by
-    chance (recon_cell)."""
+    chance (recon_cell).  xi_[XI_JNEWB + q] <- n (filtered_upto)."""
+    xi_[XI_JNEWB + q] = n
     r = ring_ix(n, mask)
     old = buf[L_JX + q, r]
     if old != 0.0 and abs(buf[L_TX + q, r] - th) < 1e-9:
@@ -737,7 +758,7 @@ def mark_jump(buf, q, n, th, J, tol, mask):
 
 
 @njit(cache=CACHE, _nrt=False)
-def mark_line_jumps(buf, cells, n, th, dlam, mask):
+def mark_line_jumps(buf, cells, xi_, n, th, dlam, mask):
     """Record the outgoing jumps at a jump of the incoming lines at theta (line_jumps_at): each
     line's outgoing wave is minus the other line's incoming plus d lambda (end_step), so it
     jumps by minus the other line's jump plus ``dlam`` (d times the jump of lambda).  In
@@ -751,8 +772,8 @@ def mark_line_jumps(buf, cells, n, th, dlam, mask):
     dmn = nr - nl
     tol = max(JUMP_CANCEL * (abs(dlam) + abs(dmb) + abs(dmn)),
               JUMP_TINY * (abs(bl) + abs(br) + abs(nl) + abs(nr)))
-    mark_jump(buf, 0, n, th, dlam - dmn, tol, mask)
-    mark_jump(buf, 1, n, th, dlam - dmb, tol, mask)
+    mark_jump(buf, xi_, 0, n, th, dlam - dmn, tol, mask)
+    mark_jump(buf, xi_, 1, n, th, dlam - dmb, tol, mask)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -779,7 +800,7 @@ BOX_RUN = 8      # cells from which filtered_boxes_upto runs each box over the w
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
-def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
+def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask, jnew):
     """Cells of line q: y[k] = sum_j h_j x[k - j] + sum_b height_b sum_{|i| <= r_b} x[k - i].
 
     The boxes (running sums of the cumulative row L_SB + q, O(1) each) carry
@@ -800,7 +821,7 @@ def filtered_boxes_upto(buf, taps, q, m, nbox, k_hi, kdone, mask):
     x = buf[xrow]
     sv = buf[srow]
     y = buf[L_YB + q]
-    filtered_upto(buf, xrow, L_YB + q, taps, q, m, k_hi, kdone, mask)      # the core taps
+    filtered_upto(buf, xrow, L_YB + q, taps, q, m, k_hi, kdone, mask, jnew)      # the core taps
     if nk >= BOX_RUN and k0 - int(taps[rrow, nbox - 1]) - 1 >= 0:
         size = mask + 1
         for b in range(nbox):
@@ -1678,12 +1699,13 @@ def exact_prepare(buf, taps, xi_, q, need, n, mask):
             hi = lazy
             if xi_[XI_SPEC] == 1:
                 hi = max(lazy, min(avail, kd + BOX_AHEAD))
-            xi_[XI_KB + q] = filtered_boxes_upto(buf, taps, q, m, xi_[XI_NBOXB + q], hi, kd, mask)
+            xi_[XI_KB + q] = filtered_boxes_upto(buf, taps, q, m, xi_[XI_NBOXB + q], hi, kd, mask,
+                                                 xi_[XI_JNEWB + q])
         return
     xrow = L_XB if q != 1 else L_XN
     m = xi_[XI_MB + q]
     xi_[XI_KB + q] = filtered_upto(buf, xrow, L_YB + q, taps, q, m, min(need, n - 1 - m),
-                                   xi_[XI_KB + q], mask)
+                                   xi_[XI_KB + q], mask, xi_[XI_JNEWB + (1 if q == 1 else 0)])
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
@@ -2321,8 +2343,9 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                         if not seen and line_jumps_at(cells, tq, xi_):
                             wl = v0 + line_at(cells, 0, tq, False) + line_at(cells, 1, tq, False)
                             wr = v0 + line_at(cells, 0, tq, True) + line_at(cells, 1, tq, True)
-                            mark_line_jumps(buf, cells, n, tq, d * (fr_lambda(wr, d, law, r, vc, hs, br)
-                                                                    - fr_lambda(wl, d, law, r, vc, hs, br)), mask)
+                            mark_line_jumps(buf, cells, xi_, n, tq, d * (fr_lambda(wr, d, law, r, vc, hs, br)
+                                                                          - fr_lambda(wl, d, law, r, vc, hs, br)),
+                                            mask)
                     w_first = v0 + line_at(cells, 0, 0.0, True) + line_at(cells, 1, 0.0, True)
                     lam_first = fr_lambda(w_first, d, law, r, vc, hs, br)
                     if br == 0:
@@ -2405,7 +2428,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
             # contact at the start of the piece (a jump of w or a control change may move it)
             nb = fr_resolve(wa, d, gm, br)
             if th > 0.0 and not const and line_jumps_at(cells, th, xi_):
-                mark_line_jumps(buf, cells, n, th, d * (fr_lambda(wa, d, law, r, vc, hs, nb if br != BRANCH_FREE
+                mark_line_jumps(buf, cells, xi_, n, th, d * (fr_lambda(wa, d, law, r, vc, hs, nb if br != BRANCH_FREE
                                                                   else br) - xf[XF_LAM]), mask)
             if nb != br and br != BRANCH_FREE:
                 if ne >= cap:
@@ -2463,8 +2486,8 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 ev_la[ne] = fr_lambda(we, d, law, r, vc, hs, nxt)
                 if not const:                  # the switch's jump d (lambda+ - lambda-) leaves both ways
                     dsw = d * (ev_la[ne] - ev_lb[ne])
-                    mark_jump(buf, 0, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
-                    mark_jump(buf, 1, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
+                    mark_jump(buf, xi_, 0, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
+                    mark_jump(buf, xi_, 1, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
                 ne += 1
                 br = nxt
                 z = z_e

@@ -54,6 +54,27 @@ def test_tables_match_quadrature():
         assert np.max(np.abs(t[:, 0])) < 1e-3 and np.max(np.abs(t[:, -1])) < 1e-3
 
 
+def test_rounded_jump_cell_means_match_quadrature():
+    """psi_core (the running integral of a unit step's response to the Poisson kernel cut to
+    |t| < R, which jump_corrections differences into a rounded jump's cell means) against
+    scipy's quadrature of that definition, with its constants from jump_constants' formulas."""
+    for a, R in ((0.3, 2.5), (0.44, 2.5), (1.75, 6.5), (4.0, 12.5)):
+        fR = math.atan(R / a) / math.pi
+        p1R = (R * math.atan(R / a) - 0.5 * a * math.log(a * a + R * R)) / math.pi
+
+        def step(s, a=a, R=R):          # int_{-R}^{min(s, R)} a / (pi (a^2 + t^2)) dt
+            if s <= -R:
+                return 0.0
+            return (math.atan(min(s, R) / a) + math.atan(R / a)) / math.pi
+
+        for x in (-R - 1.0, -R + 0.1, -0.7, 0.0, 0.31, R - 0.2, R + 2.0):
+            ref = 0.0
+            if x > -R:
+                kinks = [p for p in (0.0, R) if p < x] or None      # inside (-R, x)
+                ref = quad(step, -R, x, limit=200, epsabs=1e-13, points=kinks)[0]
+            assert abs(K.psi_core(x, a, R, fR, p1R) - ref) < 1e-11, (a, R, x)
+
+
 def bandlimited_reference(ref, xi, t):
     """The exact bridge force (piecewise constant) convolved with the kernel, at times t."""
     times = ref.times + xi
