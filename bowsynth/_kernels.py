@@ -427,50 +427,59 @@ def recon_cell(buf, row, i, mask):
     jumps' cell means are taken out, the rest is reconstructed as above (Harten's test still
     finds the jumps nobody recorded: a written state's), and the jumps are put back where
     they are (kind 1 in the jump's own cell, with the linear part of the rest's parabola, of
-    the same mean).  Harten's test misses most of the jumps the bow
+    the same mean: recon_marked).  Harten's test misses most of the jumps the bow
     writes: the slip that follows a release makes their sides steep.
     """
+    if L_YB <= row <= L_YO:
+        jrow = L_JY + row - L_YB
+        for c in range(i - 2, i + 3):
+            if buf[jrow, ring_ix(c, mask)] != 0.0:
+                return recon_marked(buf, row, i, mask)
+    return cell_shape(buf[row, ring_ix(i - 2, mask)], buf[row, ring_ix(i - 1, mask)],
+                      buf[row, ring_ix(i, mask)], buf[row, ring_ix(i + 1, mask)],
+                      buf[row, ring_ix(i + 2, mask)])
+
+
+@njit(cache=CACHE, _nrt=False)
+def recon_marked(buf, row, i, mask):
+    """recon_cell of cell i of a filtered row with recorded jumps within two cells (a call,
+    not inlined: it is rare, and every inlined copy costs compile time)."""
     am2 = buf[row, ring_ix(i - 2, mask)]
     am1 = buf[row, ring_ix(i - 1, mask)]
     a0 = buf[row, ring_ix(i, mask)]
     a1 = buf[row, ring_ix(i + 1, mask)]
     a2 = buf[row, ring_ix(i + 2, mask)]
-    if L_YB <= row <= L_YO:
-        jrow = L_JY + row - L_YB
-        trow = L_TY + row - L_YB
-        off = 0.0
-        jin = 0.0
-        tin = 0.0
-        found = False
-        for c in range(i - 2, i + 3):
-            J = buf[jrow, ring_ix(c, mask)]
-            if J == 0.0:
-                continue
-            found = True
-            # the recorded jumps' cell means taken out, the rest reconstructed, the jumps
-            # put back where they are
-            t = buf[trow, ring_ix(c, mask)]
-            am2 -= jump_mean(J, t, c, i - 2)
-            am1 -= jump_mean(J, t, c, i - 1)
-            a0 -= jump_mean(J, t, c, i)
-            a1 -= jump_mean(J, t, c, i + 1)
-            a2 -= jump_mean(J, t, c, i + 2)
-            if c < i:
-                off += J
-            elif c == i:
-                jin = J
-                tin = t
-        if jin != 0.0:
-            # the jump's cell: the rest's parabola's linear part with the same mean and its
-            # slope at the jump, the jump added after it
-            _k, p0, p1, p2, _q0, _q1, _t = ppm_cell(am2, am1, a0, a1, a2)
-            sl = p1 + p2 * (1.0 - 2.0 * tin)
-            l0 = a0 - 0.5 * sl + off
-            return 1, l0, sl, 0.0, l0 + jin, sl, tin
-        if found:
-            k, p0, p1, p2, q0, q1, th = cell_shape(am2, am1, a0, a1, a2)
-            return k, p0 + off, p1, p2, q0 + off if k == 1 else q0, q1, th
-    return cell_shape(am2, am1, a0, a1, a2)
+    jrow = L_JY + row - L_YB
+    trow = L_TY + row - L_YB
+    off = 0.0
+    jin = 0.0
+    tin = 0.0
+    for c in range(i - 2, i + 3):
+        J = buf[jrow, ring_ix(c, mask)]
+        if J == 0.0:
+            continue
+        # the recorded jumps' cell means taken out, the rest reconstructed, the jumps
+        # put back where they are
+        t = buf[trow, ring_ix(c, mask)]
+        am2 -= jump_mean(J, t, c, i - 2)
+        am1 -= jump_mean(J, t, c, i - 1)
+        a0 -= jump_mean(J, t, c, i)
+        a1 -= jump_mean(J, t, c, i + 1)
+        a2 -= jump_mean(J, t, c, i + 2)
+        if c < i:
+            off += J
+        elif c == i:
+            jin = J
+            tin = t
+    if jin != 0.0:
+        # the jump's cell: the rest's parabola's linear part with the same mean and its
+        # slope at the jump, the jump added after it
+        _k, p0, p1, p2, _q0, _q1, _t = ppm_cell(am2, am1, a0, a1, a2)
+        sl = p1 + p2 * (1.0 - 2.0 * tin)
+        l0 = a0 - 0.5 * sl + off
+        return 1, l0, sl, 0.0, l0 + jin, sl, tin
+    k, p0, p1, p2, q0, q1, th = cell_shape(am2, am1, a0, a1, a2)
+    return k, p0 + off, p1, p2, q0 + off if k == 1 else q0, q1, th
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
