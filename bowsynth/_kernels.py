@@ -1811,15 +1811,21 @@ def line_range(cells, q, u0):
     return cells[j0, 8], cells[j0, 9]
 
 
+LINE_TOL = 1e-12       # line_at: a breakpoint this near theta is on the side asked for
+PIECE_MIN = 3e-12      # a step's pieces this short are skipped: on a longer one the three points
+                       # w is read at (its ends and its middle) are each more than LINE_TOL from
+                       # the other breakpoints, so each is read on the piece's side of every jump
+
+
 @njit(cache=CACHE, _nrt=False)
 def line_at(cells, q, th, right):
     """Reconstructed line q at theta inside the step.
 
     At a breakpoint (a cell boundary or a sub-cell jump) ``right`` selects
-    the limit from above; breakpoints are matched to 1e-12 of the step so
-    that rounding in theta cannot pick the wrong side of a jump.
+    the limit from above; breakpoints are matched to LINE_TOL of the step so
+    that rounding in theta cannot pick the wrong side of a jump (hence PIECE_MIN).
     """
-    tol = 1e-12
+    tol = LINE_TOL
     start1 = cells[2 * q + 1, 7]
     if right:
         j = 2 * q + 1 if th >= start1 - tol else 2 * q
@@ -2411,7 +2417,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
         w_first = 0.0
         for piece in range(nbp):
             tb = bps[piece]
-            if tb - th <= 1e-12:
+            if tb - th <= PIECE_MIN:
                 continue
             # w on [th, tb]: quadratic through three points (each line is at most quadratic here)
             if const:

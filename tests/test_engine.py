@@ -69,6 +69,26 @@ def test_exact_off_grid_keeps_sub_sample_jumps():
     assert np.max(np.abs(r.events["lam_after"][:n] - lam_ref)) <= 1e-9
 
 
+def test_pieces_longer_than_piece_min_are_read_on_their_side_of_a_jump():
+    """A step's piece is fitted through w at its ends and its middle (exact_process).  line_at
+    puts a jump within LINE_TOL of theta on the side asked for, so a piece of under 2 LINE_TOL
+    ending at a jump would read its middle after the jump: a fake curvature of the jump's size
+    (this made a capture, release and capture within 1e-14 of each other at a step end).
+    Pieces up to PIECE_MIN are skipped; over any longer one the middle is on the piece's side."""
+    assert K.PIECE_MIN > 2.0 * K.LINE_TOL
+    cells = np.zeros((K.CELL_ROWS, 10))
+    start1, t_jump = 0.8181818181819835, 0.18181818181699327      # the jump at 1 - 1.02e-12
+    cells[1, [0, 1, 2, 4, 5, 6, 7]] = [1, 0.6878, 0.0036, -0.3104, 0.0036, t_jump, start1]
+    cells[0, 7] = start1 - 1.0
+    tb = start1 + t_jump
+    before = K.line_at(cells, 0, tb, False)
+    for length in (K.PIECE_MIN * (1.0 + 1e-6), 2.0 * K.PIECE_MIN, 1e-9):
+        mid = K.line_at(cells, 0, tb - 0.5 * length, True)
+        assert abs(mid - before) < 1e-9, length
+    assert abs(K.line_at(cells, 0, tb - 0.5 * 1.14e-12, True) - before) > 0.9    # why they are skipped
+
+
+
 @pytest.mark.parametrize("model", ["exact", "rom"])
 def test_block_size_invariance_bit_identical(model):
     p = dict(mu=0.8, v0=0.1, xi=0.2137, beta=0.01, friction=HYP)
