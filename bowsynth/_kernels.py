@@ -60,8 +60,9 @@ RECON_CONSTANT, RECON_PPM = 0, 1
 # (XI_WORK: operations spent in the loss fits (passivity grids, least squares), summed; see exact_tension)
 # (XI_PEND, XI_GRANT, XI_FNEXT, XI_FFIX: the fit table and the refit budget, see loss_update)
 # (XI_LAG, XI_FRONT, XI_JHEAD, XI_JTAIL: the band-limited bridge output, see bridge_output)
-# (XI_JNEWB, XI_JNEWN: the newest cell of the bridge and nut lines a jump was recorded in, or an
-#  earlier one: filtered_upto skips jump_corrections for cells no recorded jump can reach)
+# (XI_JNEWB, XI_JNEWN: the newest cell of the bridge and nut lines a jump was offered to
+#  mark_jump in, recorded or not, so no recorded jump is newer: filtered_upto skips
+#  jump_corrections for cells no recorded jump can reach)
 # exact model: float state slots
 # (XF_LBETA, XF_LXI, XF_LDT: beta, xi and dt of the last loss-filter fit)
 # (XF_C: wave speed sqrt(T) of the Kirchhoff-Carrier string; XF_PB, XF_PN, XF_PO: its read positions)

@@ -112,6 +112,24 @@ def test_exact_is_in_tune_with_the_string_at_heavy_damping():
     assert 3.0 < limit < 5.0 and abs(e["slip"] - slip) < 0.005
 
 
+@pytest.mark.xfail(strict=True, reason="issue 11 item 3: a recorded jump's cell loses the rest's "
+                   "curvature (docs/engine.md, 'Found in session 10')")
+def test_exact_holds_helmholtz_motion_at_low_damping_and_low_force():
+    """A point of benchmarks/exact_grid.py: mu 0.2388 (the middle of Schelleng's range),
+    v0 0.1, xi 0.2, beta 0.003.  The 800-mode string plays Helmholtz motion +0.02 cent flat
+    (benchmarks/results_exact_grid.json), and so did `exact` before the jumps were recorded
+    where the bow writes them (+0.015).  Now every ~12 periods a capture is followed by a
+    release and a second capture in the same step: a recorded jump of 3e-5 turns its cell
+    from the PPM parabola into the rest's linear part, a change of the cell's curvature
+    (1e-3), more than the stick margin at this force.  Known failure until that is mended."""
+    T = 240.0
+    r = simulate("exact", dict(mu=0.2388, v0=0.1, xi=0.2, beta=0.003, Gamma=0.0, friction=HYP), T,
+                 dt=DT, outputs=["bridge_force"])
+    t, k = events_of(r)
+    e = analyse_events(t, k, 0.003, T, T - 40.0)
+    assert e["regime"] == "helmholtz" and abs(e["cents"] - 0.021) < 0.2, (e["regime"], e["cents"])
+
+
 def test_rom_is_a_flat_friction_oscillator():
     """At mu = 0.8, v0 = 0.1, beta = 0.01 the single-mode ROM plays one release per period (measured
     +71.4 cents, slip 0.453 at the end of a 600-unit run); the string plays Helmholtz motion
