@@ -79,6 +79,11 @@ L_XB, L_XN, L_YB, L_YN, L_YO, L_SB, L_SN, L_SIG = 0, 1, 2, 3, 4, 5, 6, 7
 L_JX, L_TX, L_JY, L_TY = 8, 10, 12, 15
 L_ROWS = 18
 A_SHARP = 0.3   # samples: a line whose Poisson half-width is below this passes written jumps sharp
+LINE_TOL = 1e-12       # a breakpoint this near theta is at theta (line_at reads it on the side
+                       # asked for; line_jumps_at and the step's breakpoints match to it)
+PIECE_MIN = 3e-12      # a step's pieces this short are skipped: on a longer one the three points
+                       # w is read at (its ends and its middle) are each more than LINE_TOL from
+                       # the other breakpoints, so each is read on the piece's side of every jump
 
 # rows of the taps array: bridge, nut, bridge output core taps; box radii and heights of
 # line q (0 bridge, 1 nut) in rows T_BOXR + 2 q and T_BOXH + 2 q; T_A: line q's constants for
@@ -638,19 +643,19 @@ def jump_constants(taps, q, m):
         taps[T_CH + q, j] = acc
         acc += taps[q, j]
     taps[T_A, c + TJ_S] = acc
-    taps[T_A, c + TJ_LAM] = 0.0
-    taps[T_A, c + TJ_RHO] = 0.0
-    taps[T_A, c + TJ_P] = 0.0
+    for k in (TJ_LAM, TJ_RHO, TJ_P, TJ_FR, TJ_P1R):
+        taps[T_A, c + k] = 0.0
     if a >= A_SHARP and m >= 1:
         taps[T_A, c + TJ_LAM] = (taps[q, m] - taps[q, m + 1]) / (poisson_bl(a, 0) - poisson_bl(a, 1))
         acc = 0.0
         for j in range(-m, m + 1):
             taps[T_CP + q, j + m] = acc
             acc += poisson_bl(a, j)
-        taps[T_A, c + TJ_P] = acc
-        taps[T_A, c + TJ_RHO] = acc / (2.0 * math.atan((m + 0.5) / a) / math.pi)
         R = m + 0.5
-        taps[T_A, c + TJ_FR] = math.atan(R / a) / math.pi
+        fR = math.atan(R / a) / math.pi            # P_a's mass on |t| < R is 2 fR
+        taps[T_A, c + TJ_P] = acc
+        taps[T_A, c + TJ_RHO] = acc / (2.0 * fR)
+        taps[T_A, c + TJ_FR] = fR
         taps[T_A, c + TJ_P1R] = (R * math.atan(R / a) - 0.5 * a * math.log(a * a + R * R)) / math.pi
 
 
@@ -691,7 +696,6 @@ def jump_corrections(buf, xrow, yrow, taps, trow, m, k0, k1, mask):
     a = taps[T_A, c0 + TJ_A]
     sharp = a < A_SHARP
     S = taps[T_A, c0 + TJ_S]
-    R = m + 0.5
     q = 1 if xrow == L_XN else 0
     jy = L_JY + yrow - L_YB
     ty = L_TY + yrow - L_YB
@@ -714,6 +718,7 @@ def jump_corrections(buf, xrow, yrow, taps, trow, m, k0, k1, mask):
                     buf[ty, ring_ix(k, mask)] = th
                 buf[yrow, ring_ix(k, mask)] += J * (exact - disc)
             continue
+        R = m + 0.5
         lam = taps[T_A, c0 + TJ_LAM]
         rho = taps[T_A, c0 + TJ_RHO]
         sP = taps[T_A, c0 + TJ_P]
@@ -795,9 +800,9 @@ def line_jumps_at(cells, th, xi_):
     for q in range(2):
         j0 = 2 * q
         for j in range(j0, j0 + 2):
-            if cells[j, 0] == 1 and abs(cells[j, 6] + cells[j, 7] - th) < 1e-12:
+            if cells[j, 0] == 1 and abs(cells[j, 6] + cells[j, 7] - th) < LINE_TOL:
                 return True
-        if xi_[XI_MB + q] == 0 and abs(cells[j0 + 1, 7] - th) < 1e-12:
+        if xi_[XI_MB + q] == 0 and abs(cells[j0 + 1, 7] - th) < LINE_TOL:
             _vl, _sl, vr, _sr, _c = cell_ends(cells, j0)
             vl, _sl, _v1, _s1, _c = cell_ends(cells, j0 + 1)
             if vl != vr:
@@ -1812,12 +1817,6 @@ def line_range(cells, q, u0):
     return cells[j0, 8], cells[j0, 9]
 
 
-LINE_TOL = 1e-12       # line_at: a breakpoint this near theta is on the side asked for
-PIECE_MIN = 3e-12      # a step's pieces this short are skipped: on a longer one the three points
-                       # w is read at (its ends and its middle) are each more than LINE_TOL from
-                       # the other breakpoints, so each is read on the piece's side of every jump
-
-
 @njit(cache=CACHE, _nrt=False)
 def line_at(cells, q, th, right):
     """Reconstructed line q at theta inside the step.
@@ -2354,7 +2353,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                         tq = bps[q2]
                         seen = False
                         for q3 in range(q2):
-                            if abs(bps[q3] - tq) < 1e-12:
+                            if abs(bps[q3] - tq) < LINE_TOL:
                                 seen = True
                         if not seen and line_jumps_at(cells, tq, xi_):
                             wl = v0 + line_at(cells, 0, tq, False) + line_at(cells, 1, tq, False)
