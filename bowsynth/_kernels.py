@@ -1717,10 +1717,10 @@ def exact_prepare(buf, taps, xi_, q, need, n, mask):
             xi_[XI_KB + q] = filtered_boxes_upto(buf, taps, q, m, xi_[XI_NBOXB + q], hi, kd, mask,
                                                  xi_[XI_JNEWB + q])
         return
-    xrow = L_XB if q != 1 else L_XN
+    xl = 1 if q == 1 else 0               # the x line that feeds line q (2: the bridge output)
     m = xi_[XI_MB + q]
-    xi_[XI_KB + q] = filtered_upto(buf, xrow, L_YB + q, taps, q, m, min(need, n - 1 - m),
-                                   xi_[XI_KB + q], mask, xi_[XI_JNEWB + (1 if q == 1 else 0)])
+    xi_[XI_KB + q] = filtered_upto(buf, L_XB + xl, L_YB + q, taps, q, m, min(need, n - 1 - m),
+                                   xi_[XI_KB + q], mask, xi_[XI_JNEWB + xl])
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")

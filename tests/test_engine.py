@@ -88,7 +88,6 @@ def test_pieces_longer_than_piece_min_are_read_on_their_side_of_a_jump():
     assert abs(K.line_at(cells, 0, tb - 0.5 * 1.14e-12, True) - before) > 0.9    # why they are skipped
 
 
-
 @pytest.mark.parametrize("model", ["exact", "rom"])
 def test_block_size_invariance_bit_identical(model):
     p = dict(mu=0.8, v0=0.1, xi=0.2137, beta=0.01, friction=HYP)
