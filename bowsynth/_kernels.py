@@ -792,21 +792,18 @@ def mark_line_jumps(buf, cells, xi_, n, th, dlam, mask):
 
 
 @njit(cache=CACHE, _nrt=False)
-def line_jumps_at(cells, th, xi_):
-    """Whether a line's reconstruction over the step jumps at theta: a sub-cell jump (kind 1),
-    or in a line without loss (its filter the identity) a jump between its two cells: a jump
-    written at a step's start stays on the cell boundary there, where Harten's test cannot
-    see it (a lossy line's filter spreads it into its cells)."""
-    for q in range(2):
-        j0 = 2 * q
-        for j in range(j0, j0 + 2):
-            if cells[j, 0] == 1 and abs(cells[j, 6] + cells[j, 7] - th) < LINE_TOL:
-                return True
-        if xi_[XI_MB + q] == 0 and abs(cells[j0 + 1, 7] - th) < LINE_TOL:
-            _vl, _sl, vr, _sr, _c = cell_ends(cells, j0)
-            vl, _sl, _v1, _s1, _c = cell_ends(cells, j0 + 1)
-            if vl != vr:
-                return True
+def line_jumps_at(cells, th):
+    """Whether a line's reconstruction over the step has a sub-cell jump (kind 1) at theta.
+
+    A jump that arrives at a step's start (theta 0, within LINE_TOL) is passed on there, in
+    cell n, and not at the previous step's end, so that it is recorded once.  A difference of
+    two cells' values at their boundary is not a jump: in a line without loss PPM's limiter
+    leaves such differences beside every large jump (read as jumps, they were recorded and
+    reflected by the bow in stick, thousands of them).  A written state records its jumps
+    (experiments.write_helmholtz_exact)."""
+    for j in range(4):
+        if cells[j, 0] == 1 and abs(cells[j, 6] + cells[j, 7] - th) < LINE_TOL:
+            return True
     return False
 
 
@@ -2349,13 +2346,14 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 else:
                     inside = whi < -gm
                 if inside:
-                    for q2 in range(nbp):              # jumps passing through the bow
+                    bps[nbp] = 0.0                     # (a jump at the step's start too)
+                    for q2 in range(nbp + 1):          # jumps passing through the bow
                         tq = bps[q2]
-                        seen = False
+                        seen = tq > 1.0 - LINE_TOL      # at the next step's start: marked there
                         for q3 in range(q2):
                             if abs(bps[q3] - tq) < LINE_TOL:
                                 seen = True
-                        if not seen and line_jumps_at(cells, tq, xi_):
+                        if not seen and line_jumps_at(cells, tq):
                             wl = v0 + line_at(cells, 0, tq, False) + line_at(cells, 1, tq, False)
                             wr = v0 + line_at(cells, 0, tq, True) + line_at(cells, 1, tq, True)
                             mark_line_jumps(buf, cells, xi_, n, tq, d * (fr_lambda(wr, d, law, r, vc, hs, br)
@@ -2442,7 +2440,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                 continue
             # contact at the start of the piece (a jump of w or a control change may move it)
             nb = fr_resolve(wa, d, gm, br)
-            if th > 0.0 and not const and line_jumps_at(cells, th, xi_):
+            if not const and line_jumps_at(cells, th):
                 mark_line_jumps(buf, cells, xi_, n, th, d * (fr_lambda(wa, d, law, r, vc, hs, nb if br != BRANCH_FREE
                                                                   else br) - xf[XF_LAM]), mask)
             if nb != br and br != BRANCH_FREE:

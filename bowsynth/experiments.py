@@ -255,6 +255,21 @@ def write_helmholtz_exact(voice, mu, v0, xi, friction):
     voice.buf[K.L_SN] = sn[:size]
     voice.buf[K.L_SB, 0] = sb[size]                  # logical index size wraps to 0
     voice.buf[K.L_SN, 0] = sn[size]
+    # the sawtooth's jumps recorded where they are (as the engine records the jumps it writes:
+    # _kernels.mark_jump), so that the lines' readers find them there and not by Harten's test
+    for q, (s0, J) in enumerate(((1.0 + xi, -C), (1.0 - xi, C))):
+        w = dt * om
+        even = 2.0 * np.arange(math.ceil((a[0] + s0) / 2.0), math.floor((b[-1] + s0) / 2.0) + 1)
+        pos = (even - s0) / w + size                 # the jumps' positions in cells (k + theta)
+        cell = np.floor(pos).astype(np.int64)
+        th = pos - cell
+        late = th > 1.0 - 1e-9                      # at the cell's end: the next cell's start
+        cell[late] += 1
+        th[late] = 0.0
+        keep = (cell >= 0) & (cell < size)
+        voice.buf[K.L_JX + q, cell[keep]] = J
+        voice.buf[K.L_TX + q, cell[keep]] = th[keep]
+        voice.xi[K.XI_JNEWB + q] = size - 1
     voice.xi[K.XI_N] = size
     voice.xi[K.XI_KB:K.XI_KO + 1] = -1
     voice.xi[K.XI_BRANCH] = 0                        # stick (mid-stick at t = 0)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bowsynth import _kernels as K
 from bowsynth import cli
 from bowsynth.analysis import analyze, analyze_arrays
 from bowsynth.experiments import (Config, Sweep, _Run, guettler_label, helmholtz_modal_state, hysteresis_loop,
@@ -24,10 +25,12 @@ DT = 2 * 220 / 48000
 @pytest.mark.parametrize("xi", [0.1, 0.2, 0.37])
 def test_written_helmholtz_state_repeats_exactly_when_lossless(xi):
     """The ideal Helmholtz motion written into the exact model's delay lines: lossless, it
-    releases exactly every 2 (off the sample grid too) with stick fraction 1 - xi, from the
-    first release on (t = 1 - xi: the state is written mid-stick).  Off the sample grid the
-    engine's sub-cell reconstruction jitters each release by ~1e-5 (its own resolution; on the
-    grid it is exact to 1e-14), so the intervals are bounded at 5e-5 and their mean at 1e-5."""
+    releases every 2 with stick fraction 1 - xi from the first release on (t = 1 - xi: the
+    state is written mid-stick), to rounding off the sample grid too (2e-15 measured): the
+    written state records its jumps, the bow passes each on
+    where it arrives (at a step's start too) and records the outgoing ones.  The only jumps
+    of that motion are the corner's, of size v0 / xi: every jump the lines hold is one (a
+    lossless line's cell-boundary differences, read as jumps, made thousands of small ones)."""
     p = dict(mu=0.8, v0=0.1, xi=xi, beta=0.0, Gamma=0.0, friction=HYP)
     run = _Run("exact", p, DT)
     write_helmholtz_exact(run.voice, 0.8, 0.1, xi, HYP)
@@ -35,8 +38,11 @@ def test_written_helmholtz_state_repeats_exactly_when_lossless(xi):
     et, ek, tt, sg = run.arrays()
     rel = et[ek == "slip"]
     assert rel[0] == pytest.approx(1.0 - xi, abs=1e-9)
-    assert np.max(np.abs(np.diff(rel) - 2.0)) < 5e-5
-    assert abs(np.mean(np.diff(rel)) - 2.0) < 1e-5
+    assert np.max(np.abs(np.diff(rel) - 2.0)) < 1e-12
+    assert abs(np.mean(np.diff(rel)) - 2.0) < 1e-13
+    jumps = run.voice.buf[K.L_JX:K.L_JX + 2].ravel()
+    jumps = jumps[jumps != 0.0]
+    assert len(jumps) >= 2 and np.allclose(np.abs(jumps), 0.1 / xi, rtol=1e-9), jumps
     a = analyze_arrays(et, ek, tt, sg, p, window=20.0)
     assert a.regime == "helmholtz" and abs(a.cents) < 0.01
     assert a.stick_fraction == pytest.approx(1.0 - xi, abs=1e-4)
