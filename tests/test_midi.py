@@ -520,34 +520,22 @@ def test_44100_hz_and_dithered_16_bit_stereo(tmp_path, capsys):
 
 
 # -- the strings on one VoiceBank ------------------------------------------------------------
-def _sha(x):
-    import hashlib
-    return hashlib.sha256(np.ascontiguousarray(x, dtype="<f8").tobytes()).hexdigest()
-
-
 def test_bank_performance_is_the_per_string_path():
-    """render_midi (fit_table=False) equals the one-Voice-per-string performer bit for bit:
-    sha256 recorded with that path (commit 4cea82c's stream and voicepool, the kernels of the
-    day).  Re-pinned for issue 11's loss filters (a change of the exact model, see
-    tests/test_render_pinned.py); the bank and stream code the equality was shown for are
-    unchanged since, and tests/test_voicebank.py checks bank = lone voices bit for bit.
-    Issue 11 item 3 made the band-limited bridge forces (no oversampling) the default: the
-    hashes above hold for ``bandlimit=False``, the band-limited ones are pinned beside them
-    (tests/test_bandlimit.py checks the band-limited bank against lone voices).  Both
-    re-pinned for issue 11's delays at the undamped speed, and for the reconstruction's
-    products instead of divisions (rounding; tests/test_render_pinned.py), and for the
-    jumps recorded where the bow writes them (tests/test_render_pinned.py)."""
-    from pathlib import Path
-    ex = Path(__file__).resolve().parents[1] / "examples" / "midi"
-    pinned = {"double_stops.mid": ("a84319b49d175ab13888991204db84dfa0c8a6c31a93b30c11fd667a70a6a686",
-                                   "3f18078a867f2ee8e0acc31cc8d593fa8d008eea9f92e5a7543b227cdce091b2"),
-              "legato_bend.mid": ("a24f899e05fe2ed68748a7c97a19b4e6e66cfc408419d9857710ebe3ffeb2a70",
-                                  "57b95dbff1adbede3683edd8e6488f90b90c60bec4862fd47870723b2475a0b8")}
-    for name, (sha, sha_bl) in pinned.items():
-        if not (ex / name).exists():
+    """render_midi (fit_table=False) equals the one-Voice-per-string performer: pinned with
+    that path (commit 4cea82c's stream and voicepool, the kernels of the day) as a sha256, and
+    re-pinned since only with the renders of tests/test_render_pinned.py (issue 11's loss
+    filters, delays, reconstruction rounding, recorded jumps; the band-limited default of item
+    3 pinned beside the point values); the bank and stream code the equality was shown for
+    are unchanged since, and tests/test_voicebank.py checks bank = lone voices bit for bit.
+    The pins are fingerprints now, compared to 1e-8 of the peak (tests/pins.py: numpy's SIMD
+    paths differ between CPUs in the last bits)."""
+    from pins import MIDI_DIR, MIDI_FILES, assert_pinned, load_pins
+    pins = load_pins()
+    for name in MIDI_FILES:
+        if not (MIDI_DIR / name).exists():
             pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")
-        assert _sha(render_midi(ex / name, tail=1.0, bandlimit=False).samples) == sha
-        assert _sha(render_midi(ex / name, tail=1.0).samples) == sha_bl
+        assert_pinned(render_midi(MIDI_DIR / name, tail=1.0, bandlimit=False).samples, "midi/" + name, pins)
+        assert_pinned(render_midi(MIDI_DIR / name, tail=1.0).samples, "midi/" + name + "/bandlimited", pins)
 
 
 def test_fit_table_notes_on_fresh_strings_match_refits_at_once(tmp_path):

@@ -55,53 +55,32 @@ item 3: the jumps the bow writes are recorded where it writes them and filtered 
 ``_kernels.mark_jump``, ``jump_corrections``, ``recon_cell``; docs/engine.md).  The
 default A3 at 48 kHz, band-limited at 1x, has -52.8 dB of non-harmonic energy instead of
 -48.3 (``benchmarks/aliasing.py``); the rom's hash stands.
-"""
-import hashlib
 
+Since 2026-12-17 a pin is a fingerprint compared to 1e-8 of the peak, not a sha256
+(tests/pins.py: numpy's SIMD paths differ between CPUs in the last bits, and every
+band-limited hash failed on a machine without AVX-512).  Recorded with 0a6bf86's code,
+whose renders the hashes above pinned; a change of the model moves them, rounding does not.
+"""
 import numpy as np
 import pytest
 import soundfile as sf
 
 from bowsynth.audio import render, render_full
+from pins import BANDLIMITED, RENDERS, assert_pinned, load_pins
 
-PINNED = {
-    "default": (dict(preset="default", duration=0.3),
-                "281669e9660bbb537828aaccd58800622a9c5e7a4300b1e1d1cf2cfc32be0f4c"),
-    "vib_gliss": (dict(preset="violin_a", duration=0.4,
-                       controls={"pitch": "0:0, 0.1:0, 0.3:2", "vibrato_rate": 6.0,
-                                 "vibrato_depth": "0:0, 0.1:20"}),
-                  "f7231e3058418e8004aa3c84b51a28cefcf766b5e0eae0759db01882c7382058"),
-    "rom": (dict(preset="default", duration=0.15, model="rom"),
-            "28ae6953338bbbd78a291a6f57c724d75371980dc89ce0ea469892e0af71866e"),
-    "paper": (dict(preset="paper_linear_vw", duration=0.2, gain=0.0),
-              "107332022d659d15f1467507a7e34341f079a67aee5aa2fc5c18c8637de3fbc7"),
-    "cello_body_friction": (dict(preset="cello_c", duration=0.3, output="friction"),
-                            "f0caa08958b28104db5218777f7b9123f156e9f95944f6151eab4e98308c707b"),
-}
+PINS = load_pins()
 
 
-PINNED_BANDLIMITED = {
-    "default": "56c2f156f354fac73f3921f8fb82f244b9d9ae1c19974b53026080b6fab4d8dc",
-    "vib_gliss": "c851e2c63fa28946a7461c5750f96ec7eed5c1175c2497a9036b8acc05c671c0",
-    "paper": "b3191ff4db5b7b9874cf7f0e7fe59e9a160ace3e0ca0c7cb9e7cdd6698fe44c7",
-}
-
-
-def _sha(x):
-    return hashlib.sha256(np.ascontiguousarray(x, dtype="<f8").tobytes()).hexdigest()
-
-
-@pytest.mark.parametrize("case", sorted(PINNED))
+@pytest.mark.parametrize("case", sorted(RENDERS))
 def test_render_output_is_pinned(case):
-    kw, sha = PINNED[case]
-    assert _sha(render_full(**kw, bandlimit=False).samples) == sha
-    if case in PINNED_BANDLIMITED:
-        assert _sha(render_full(**kw).samples) == PINNED_BANDLIMITED[case]
+    assert_pinned(render_full(**RENDERS[case], bandlimit=False).samples, case, PINS)
+    if case in BANDLIMITED:
+        assert_pinned(render_full(**RENDERS[case]).samples, case + "/bandlimited", PINS)
 
 
 def test_float_wav_holds_the_pinned_samples(tmp_path):
     p = tmp_path / "x.wav"
     y = render("default", 0.3, out=p, subtype="FLOAT")
-    assert _sha(y) == PINNED_BANDLIMITED["default"]
+    assert_pinned(y, "default/bandlimited", PINS)
     back, fs = sf.read(p, dtype="float32")
     assert fs == 48000 and np.array_equal(back, y.astype(np.float32))
