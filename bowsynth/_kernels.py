@@ -424,7 +424,8 @@ def recon_cell(buf, row, i, mask):
     larger than the variation on either side, the signal is the linear
     extrapolation of the left cells, p0 + p1 u, for u < theta and of the right
     cells, q0 + q1 u, for u >= theta, with the jump position theta chosen so
-    the cell average is exact.  A jump at a sub-sample time thus survives
+    the cell average is exact (p2 = 0 here; a recorded jump's cell adds a curvature
+    p2 u (1 - u) to both sides).  A jump at a sub-sample time thus survives
     transport without smearing (exact for isolated jumps in piecewise-linear
     signals); the mean over the cell is the cell average in both kinds.
 
@@ -432,8 +433,8 @@ def recon_cell(buf, row, i, mask):
     kept sharp by jump_corrections) is not searched for: within two cells of one, the
     jumps' cell means are taken out, the rest is reconstructed as above (Harten's test still
     finds the jumps nobody recorded: a written state's), and the jumps are put back where
-    they are (kind 1 in the jump's own cell, with the linear part of the rest's parabola, of
-    the same mean: recon_marked).  Harten's test misses most of the jumps the bow
+    they are (kind 1 in the jump's own cell: the rest's parabola on both sides, its
+    curvature p2 u (1 - u) shared by them, plus the jump: recon_marked).  Harten's test misses most of the jumps the bow
     writes: the slip that follows a release makes their sides steep.
     """
     if L_YB <= row <= L_YO:
@@ -478,12 +479,10 @@ def recon_marked(buf, row, i, mask):
             jin = J
             tin = t
     if jin != 0.0:
-        # the jump's cell: the rest's parabola's linear part with the same mean and its
-        # slope at the jump, the jump added after it
+        # the jump's cell: the rest's parabola on both sides (kind 1 with the shared
+        # curvature p2 u (1 - u)), the jump added after it
         _k, p0, p1, p2, _q0, _q1, _t = ppm_cell(am2, am1, a0, a1, a2)
-        sl = p1 + p2 * (1.0 - 2.0 * tin)
-        l0 = a0 - 0.5 * sl + off
-        return 1, l0, sl, 0.0, l0 + jin, sl, tin
+        return 1, p0 + off, p1, p2, p0 + off + jin, p1, tin
     k, p0, p1, p2, q0, q1, th = cell_shape(am2, am1, a0, a1, a2)
     return k, p0 + off, p1, p2, q0 + off if k == 1 else q0, q1, th
 
@@ -549,8 +548,8 @@ def cell_value(kind, p0, p1, p2, q0, q1, th, u):
     if kind == 0:
         return p0 + u * (p1 + p2 * (1.0 - u))
     if u < th:
-        return p0 + p1 * u
-    return q0 + q1 * u
+        return p0 + u * (p1 + p2 * (1.0 - u))
+    return q0 + u * (q1 + p2 * (1.0 - u))
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
@@ -558,7 +557,7 @@ def cell_integral(kind, p0, p1, p2, q0, q1, th, a, b):
     """Integral of the cell reconstruction from u = a to u = b (0 <= a <= b <= 1)."""
     if kind == 0:
         return p0 * (b - a) + 0.5 * (p1 + p2) * (b * b - a * a) - p2 * (b * b * b - a * a * a) * (1.0 / 3.0)
-    acc = 0.0
+    acc = p2 * (0.5 * (b * b - a * a) - (b * b * b - a * a * a) * (1.0 / 3.0))
     if a < th:
         e = min(b, th)
         acc += p0 * (e - a) + 0.5 * p1 * (e * e - a * a)
@@ -1748,12 +1747,28 @@ def fill_cell(buf, row, i, cells, j):
         lo = min(a, a + b)            # the limited parabola is monotone on the cell
         hi = max(a, a + b)
     else:
-        l1 = a + b * t
-        r0 = d + e * t
-        lo = min(min(a, l1), min(r0, d + e))
-        hi = max(max(a, l1), max(r0, d + e))
+        lo, hi = quad_range(a, b, cc, 0.0, t)
+        lr, hr = quad_range(d, e, cc, t, 1.0)
+        lo = min(lo, lr)
+        hi = max(hi, hr)
     cells[j, 8] = lo
     cells[j, 9] = hi
+
+
+@njit(cache=CACHE, _nrt=False, inline="always")
+def quad_range(c0, c1, c2, a, b):
+    """(min, max) of c0 + c1 u + c2 u (1 - u) over a <= u <= b (a side of a kind-1 cell)."""
+    fa = c0 + a * (c1 + c2 * (1.0 - a))
+    fb = c0 + b * (c1 + c2 * (1.0 - b))
+    lo = min(fa, fb)
+    hi = max(fa, fb)
+    if c2 != 0.0:
+        v = 0.5 * (c1 + c2) / c2          # the vertex
+        if a < v < b:
+            fv = c0 + v * (c1 + c2 * (1.0 - v))
+            lo = min(lo, fv)
+            hi = max(hi, fv)
+    return lo, hi
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
@@ -1832,9 +1847,10 @@ def line_at(cells, q, th, right):
     k = cells[j, 0]
     if k == 1:
         t = cells[j, 6]
+        bend = cells[j, 3] * u * (1.0 - u)
         if (right and u >= t - tol) or ((not right) and u > t + tol):
-            return cells[j, 4] + cells[j, 5] * u
-        return cells[j, 1] + cells[j, 2] * u
+            return cells[j, 4] + cells[j, 5] * u + bend
+        return cells[j, 1] + cells[j, 2] * u + bend
     u = min(max(u, 0.0), 1.0)
     return cell_value(k, cells[j, 1], cells[j, 2], cells[j, 3], cells[j, 4], cells[j, 5],
                       cells[j, 6], u)
@@ -1900,7 +1916,8 @@ def cell_ends(cells, j):
     if cells[j, 0] == 0:
         return (cells[j, 1], cells[j, 2] + cells[j, 3], cells[j, 1] + cells[j, 2],
                 cells[j, 2] - cells[j, 3], -2.0 * cells[j, 3])
-    return cells[j, 1], cells[j, 2], cells[j, 4] + cells[j, 5], cells[j, 5], 0.0
+    return (cells[j, 1], cells[j, 2] + cells[j, 3], cells[j, 4] + cells[j, 5],
+            cells[j, 5] - cells[j, 3], -2.0 * cells[j, 3])
 
 
 @njit(cache=CACHE, _nrt=False, inline="always")
