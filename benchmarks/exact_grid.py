@@ -175,6 +175,9 @@ def main(argv=None):
             print(f"check {pt}: N=800 {ref['modal']['cents']:+.2f}c N=1600 {c['modal']['cents']:+.2f}c", flush=True)
     s = summary(rows)
     s["runtime_s"] = time.perf_counter() - tic
+    if args.reuse_modal:     # the modal figures are the earlier run's: so is the full run's time
+        s["runtime_exact_s"] = s["runtime_s"]
+        s["runtime_s"] = old["summary"]["runtime_s"]
     print(json.dumps(s))
     if args.json:
         with open(args.json, "w") as fh:

@@ -199,6 +199,18 @@ def test_onsets_land_on_their_sample_and_notes_play_in_tune(tmp_path):
     assert first - 2000 - math.ceil(travel) in (0, 1)
 
 
+# The level step of a D4 bowed with the bow velocity stepped 40 -> 70 (of 127) at 0.5 s, the force
+# kept (the bowing model's; at 100 this force is too low for the speed and the note turns
+# raucous): in the ideal Helmholtz motion the bridge force grows 70/40 = 1.75 times.  The audio
+# is the bridge force through the violin body, whose tilt weights the upper harmonics, and at the
+# same force and a faster bow those grow less than the fundamental.  The 800-mode string bowed
+# with this note's mu, xi, beta, law and the two speeds (benchmarks/midi_level_reference.py:
+# bowsynth.reference.modal_string, the same windows) grows 1.724x in bridge force and 1.521x
+# through the body; `exact` 1.714x and 1.485x, the render 1.50x.  Bounds: the string's 1.52
+# within 5 %.
+LEVEL_STEP = (1.44, 1.60)
+
+
 def test_level_follows_cc2_bow_velocity(tmp_path):
     tr = [(0, prog(40)), (0, cc(2, 40)), (0, on(62)), (480, cc(2, 70)), (480, off(62))]
     p = midi_file(tmp_path / "cc2.mid", [[(0, tempo(500000))], tr])
@@ -206,9 +218,7 @@ def test_level_follows_cc2_bow_velocity(tmp_path):
     y = r.samples[:, 0]
     a = np.sqrt(np.mean(y[int(0.25 * FS):int(0.48 * FS)] ** 2))
     b = np.sqrt(np.mean(y[int(0.75 * FS):int(0.98 * FS)] ** 2))
-    # Helmholtz amplitude ~ bow velocity: 70/40 = 1.75 (the force stays the bowing model's;
-    # at CC2 = 100 this force is too low for the speed and the note turns raucous)
-    assert 1.5 < b / a < 2.0
+    assert LEVEL_STEP[0] < b / a < LEVEL_STEP[1], b / a
     n = r.notes[0]
     assert n["regime"] == "helmholtz"
     assert n["bow_velocity_min_m_s"] == pytest.approx(2 * 40 / 127 * 0.2, rel=1e-9)   # violin_d speed 0.2
@@ -419,7 +429,7 @@ def test_stk_map_aftertouch_drives_the_bow(tmp_path):
     y = r.samples[:, 0]
     a = np.sqrt(np.mean(y[int(0.25 * FS):int(0.48 * FS)] ** 2))
     b = np.sqrt(np.mean(y[int(0.75 * FS):int(0.98 * FS)] ** 2))
-    assert 1.5 < b / a < 2.0                                 # 70/40 = 1.75
+    assert LEVEL_STEP[0] < b / a < LEVEL_STEP[1], b / a      # as CC2 does
 
 
 # ---------------------------------------------------------------------------

@@ -112,16 +112,15 @@ def test_exact_is_in_tune_with_the_string_at_heavy_damping():
     assert 3.0 < limit < 5.0 and abs(e["slip"] - slip) < 0.005
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11 item 3: a recorded jump's cell loses the rest's "
-                   "curvature (docs/engine.md, 'Found in session 10')")
 def test_exact_holds_helmholtz_motion_at_low_damping_and_low_force():
     """A point of benchmarks/exact_grid.py: mu 0.2388 (the middle of Schelleng's range),
     v0 0.1, xi 0.2, beta 0.003.  The 800-mode string plays Helmholtz motion +0.02 cent flat
     (benchmarks/results_exact_grid.json), and so did `exact` before the jumps were recorded
     where the bow writes them (+0.015).  Now every ~12 periods a capture is followed by a
-    release and a second capture in the same step: a recorded jump of 3e-5 turns its cell
+    release and a second capture in the same step: a recorded jump of 3e-5 turned its cell
     from the PPM parabola into the rest's linear part, a change of the cell's curvature
-    (1e-3), more than the stick margin at this force.  Known failure until that is mended."""
+    (1e-3), more than the stick margin at this force.  Mended by keeping the rest's whole
+    parabola in the jump's cell (``_kernels.recon_marked``): +0.00 cent."""
     T = 240.0
     r = simulate("exact", dict(mu=0.2388, v0=0.1, xi=0.2, beta=0.003, Gamma=0.0, friction=HYP), T,
                  dt=DT, outputs=["bridge_force"])
