@@ -434,8 +434,9 @@ def recon_cell(buf, row, i, mask):
     jumps' cell means are taken out, the rest is reconstructed as above (Harten's test still
     finds the jumps nobody recorded: a written state's), and the jumps are put back where
     they are (kind 1 in the jump's own cell: the rest's parabola on both sides, its
-    curvature p2 u (1 - u) shared by them, plus the jump: recon_marked).  Harten's test misses most of the jumps the bow
-    writes: the slip that follows a release makes their sides steep.
+    curvature p2 u (1 - u) shared by them, plus the jump: recon_marked).  Harten's test
+    misses most of the jumps the bow writes: the slip that follows a release makes their
+    sides steep.
     """
     if L_YB <= row <= L_YO:
         jrow = L_JY + row - L_YB

@@ -58,8 +58,11 @@ default A3 at 48 kHz, band-limited at 1x, has -52.8 dB of non-harmonic energy in
 
 Since 2026-12-17 a pin is a fingerprint compared to 1e-8 of the peak, not a sha256
 (tests/pins.py: numpy's SIMD paths differ between CPUs in the last bits, and every
-band-limited hash failed on a machine without AVX-512).  Recorded with 0a6bf86's code,
-whose renders the hashes above pinned; a change of the model moves them, rounding does not.
+band-limited hash failed on a machine without AVX-512).  Recorded first with 0a6bf86's
+code, whose renders the hashes above pinned; a change of the model moves them, rounding does
+not.  Re-recorded for the recorded jump's cell keeping the rest's whole parabola (issue 11
+item 3, session 12; docs/engine.md, "Mended in session 12"): the default A3 band-limited at
+1x has -56.1 dB of non-harmonic energy instead of -52.8.
 """
 import numpy as np
 import pytest
