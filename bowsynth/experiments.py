@@ -257,8 +257,8 @@ def write_helmholtz_exact(voice, mu, v0, xi, friction):
     voice.buf[K.L_SN, 0] = sn[size]
     # the sawtooth's jumps recorded where they are (as the engine records the jumps it writes:
     # _kernels.mark_jump), so that the lines' readers find them there and not by Harten's test
+    w = dt * om
     for q, (s0, J) in enumerate(((1.0 + xi, -C), (1.0 - xi, C))):
-        w = dt * om
         even = 2.0 * np.arange(math.ceil((a[0] + s0) / 2.0), math.floor((b[-1] + s0) / 2.0) + 1)
         pos = (even - s0) / w + size                 # the jumps' positions in cells (k + theta)
         cell = np.floor(pos).astype(np.int64)

@@ -82,21 +82,30 @@ def assert_pinned(y, key, pins=None):
         f"{key}: projections moved by {dp / (pin['peak'] * math.sqrt(a.size)):.3g} of peak * sqrt(size)")
 
 
-def render_cases():
-    """(key, samples) of every pinned render, in order (the recorder's and the tests' list)."""
-    from bowsynth.audio import render_full
-    from bowsynth.midi import render_midi
-    for case, kw in RENDERS.items():
-        yield case, render_full(**kw, bandlimit=False).samples
-        if case in BANDLIMITED:
-            yield case + "/bandlimited", render_full(**kw).samples
+def pin_keys():
+    """Every pin's key, in order: each render of RENDERS (and "/bandlimited" for BANDLIMITED),
+    then "midi/" + each of MIDI_FILES, point values and band-limited."""
+    keys = []
+    for case in RENDERS:
+        keys += [case] + ([case + "/bandlimited"] if case in BANDLIMITED else [])
     for name in MIDI_FILES:
-        yield "midi/" + name, render_midi(MIDI_DIR / name, tail=1.0, bandlimit=False).samples
-        yield "midi/" + name + "/bandlimited", render_midi(MIDI_DIR / name, tail=1.0).samples
+        keys += ["midi/" + name, "midi/" + name + "/bandlimited"]
+    return keys
+
+
+def render_pin(key):
+    """The samples pin ``key`` is of (the recorder's and the tests' one way to make them)."""
+    bandlimit = key.endswith("/bandlimited")
+    name = key[:-len("/bandlimited")] if bandlimit else key
+    if name.startswith("midi/"):
+        from bowsynth.midi import render_midi
+        return render_midi(MIDI_DIR / name[len("midi/"):], tail=1.0, bandlimit=bandlimit).samples
+    from bowsynth.audio import render_full
+    return render_full(**RENDERS[name], **({} if bandlimit else {"bandlimit": False})).samples
 
 
 if __name__ == "__main__":
-    pins = {key: fingerprint(y) for key, y in render_cases()}
+    pins = {key: fingerprint(render_pin(key)) for key in pin_keys()}
     PIN_FILE.parent.mkdir(exist_ok=True)
     PIN_FILE.write_text(json.dumps(pins, indent=0) + "\n")
     print(f"{len(pins)} pins written to {PIN_FILE}")

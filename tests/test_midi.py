@@ -539,13 +539,13 @@ def test_bank_performance_is_the_per_string_path():
     are unchanged since, and tests/test_voicebank.py checks bank = lone voices bit for bit.
     The pins are fingerprints now, compared to 1e-8 of the peak (tests/pins.py: numpy's SIMD
     paths differ between CPUs in the last bits)."""
-    from pins import MIDI_DIR, MIDI_FILES, assert_pinned, load_pins
+    from pins import MIDI_DIR, MIDI_FILES, assert_pinned, load_pins, render_pin
     pins = load_pins()
     for name in MIDI_FILES:
         if not (MIDI_DIR / name).exists():
             pytest.skip("examples/midi not generated (python3 examples/midi/make_examples.py)")
-        assert_pinned(render_midi(MIDI_DIR / name, tail=1.0, bandlimit=False).samples, "midi/" + name, pins)
-        assert_pinned(render_midi(MIDI_DIR / name, tail=1.0).samples, "midi/" + name + "/bandlimited", pins)
+        for key in ("midi/" + name, "midi/" + name + "/bandlimited"):
+            assert_pinned(render_pin(key), key, pins)
 
 
 def test_fit_table_notes_on_fresh_strings_match_refits_at_once(tmp_path):

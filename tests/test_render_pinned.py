@@ -68,17 +68,16 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from bowsynth.audio import render, render_full
-from pins import BANDLIMITED, RENDERS, assert_pinned, load_pins
+from bowsynth.audio import render
+from pins import BANDLIMITED, RENDERS, assert_pinned, load_pins, render_pin
 
 PINS = load_pins()
 
 
 @pytest.mark.parametrize("case", sorted(RENDERS))
 def test_render_output_is_pinned(case):
-    assert_pinned(render_full(**RENDERS[case], bandlimit=False).samples, case, PINS)
-    if case in BANDLIMITED:
-        assert_pinned(render_full(**RENDERS[case]).samples, case + "/bandlimited", PINS)
+    for key in [case] + ([case + "/bandlimited"] if case in BANDLIMITED else []):
+        assert_pinned(render_pin(key), key, PINS)
 
 
 def test_float_wav_holds_the_pinned_samples(tmp_path):
