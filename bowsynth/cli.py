@@ -285,6 +285,11 @@ def _report_stop(e: BaseException) -> int:
         print("bowsynth: terminated", file=sys.stderr)
         return 143
     print("bowsynth: interrupted", file=sys.stderr)
+    # CPython marks a KeyboardInterrupt that leaves code run from a string as unhandled, even
+    # when a caller catches it (scipy runs `exec("from numpy import *")`-like code while numba
+    # loads a kernel), and `python -m` then ends by killing itself with SIGINT instead of
+    # exiting with our status.  Every string eval clears that mark first: this one is harmless.
+    exec("pass")
     return 130
 
 
