@@ -327,9 +327,8 @@ def fr_lambda(w, d, law, r, vc, hs, branch):
     """Friction lambda on a branch for the load-line value w (h = w - d lambda)."""
     if branch == 0:
         return w / d
-    if branch == 1:
-        return fr_phi(fr_slip_root(w, d, law, r, vc, hs), law, r, vc)
-    return -fr_phi(fr_slip_root(-w, d, law, r, vc, hs), law, r, vc)
+    sg = 1.0 if branch == 1 else -1.0                # one inlined root for both slip branches
+    return sg * fr_phi(fr_slip_root(sg * w, d, law, r, vc, hs), law, r, vc)
 
 
 @njit(cache=CACHE, _nrt=False)
@@ -2336,6 +2335,7 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
         t0 = xf[XF_T]
         const = xi_[XI_RECON] == RECON_CONSTANT
         nbp = 0
+        fast = False                                  # the step needs no splitting
         buf[L_JX, ring_ix(n, mask)] = 0.0           # the step's jumps are recorded anew
         buf[L_JX + 1, ring_ix(n, mask)] = 0.0
         if const:
@@ -2409,122 +2409,117 @@ def exact_process(ctrl, s_begin, nsamp, law, buf, taps, xf, xi_, cells, cidx, wo
                         return ERR_NONFINITE
                     w_end = v0 + line_at(cells, 0, 1.0, False) + line_at(cells, 1, 1.0, False)
                     xf[XF_LAM] = fr_lambda(w_end, d, law, r, vc, hs, br)
-                    out[0, s] = v0 - w_first + d * lam_first
-                    out[1, s] = lam_first
-                    if bridge != BRIDGE_OFF:
-                        out[2, s] = 2.0 * cfac * bridge_output(bridge, buf, taps, xi_, n - xf[XF_DO], n,
-                                                               mask, cells, cidx, False, work)
-                    end_step(buf, xf, xi_, n, mask, -mn + d * lam_int, -mb + d * lam_int, t0 + dts)
+                    fast = True
+        if not fast:
+            bps[nbp] = 1.0
+            nbp += 1
+            # sort the breakpoints (a handful: insertion sort)
+            for a_ in range(1, nbp):
+                x = bps[a_]
+                b_ = a_ - 1
+                while b_ >= 0 and bps[b_] > x:
+                    bps[b_ + 1] = bps[b_]
+                    b_ -= 1
+                bps[b_ + 1] = x
+            br = xi_[XI_BRANCH]
+            lam_int = 0.0
+            th = 0.0
+            lam_first = 0.0
+            w_first = 0.0
+            for piece in range(nbp):
+                tb = bps[piece]
+                if tb - th <= PIECE_MIN:
                     continue
-        bps[nbp] = 1.0
-        nbp += 1
-        # sort the breakpoints (a handful: insertion sort)
-        for a_ in range(1, nbp):
-            x = bps[a_]
-            b_ = a_ - 1
-            while b_ >= 0 and bps[b_] > x:
-                bps[b_ + 1] = bps[b_]
-                b_ -= 1
-            bps[b_ + 1] = x
-        br = xi_[XI_BRANCH]
-        lam_int = 0.0
-        th = 0.0
-        lam_first = 0.0
-        w_first = 0.0
-        for piece in range(nbp):
-            tb = bps[piece]
-            if tb - th <= PIECE_MIN:
-                continue
-            # w on [th, tb]: quadratic through three points (each line is at most quadratic here)
-            if const:
-                wa = v0 + mb + mn
-                wq = wa
-                wb = wa
-            else:
-                tm = 0.5 * (th + tb)
-                wa = v0 + line_at(cells, 0, th, True) + line_at(cells, 1, th, True)
-                wq = v0 + line_at(cells, 0, tm, True) + line_at(cells, 1, tm, True)
-                wb = v0 + line_at(cells, 0, tb, False) + line_at(cells, 1, tb, False)
-            if not (math.isfinite(wa) and math.isfinite(wq) and math.isfinite(wb)):
-                return ERR_NONFINITE
-            if d == 0.0:
-                # bow lifted (mu = 0): the string rings freely, no contact
-                br = BRANCH_FREE
-                xf[XF_LAM] = 0.0
-                if piece == 0 or th == 0.0:
-                    w_first = wa
-                    lam_first = 0.0
-                th = tb
-                continue
-            # contact at the start of the piece (a jump of w or a control change may move it)
-            nb = fr_resolve(wa, d, gm, br)
-            if not const and line_jumps_at(cells, th):
-                mark_line_jumps(buf, cells, xi_, n, th, d * (fr_lambda(wa, d, law, r, vc, hs, nb if br != BRANCH_FREE
-                                                                  else br) - xf[XF_LAM]), mask)
-            if nb != br and br != BRANCH_FREE:
-                if ne >= cap:
-                    return ERR_EVENTS
-                ev_t[ne] = t0 + th * dts
-                ev_k[ne] = EV_STICK if nb == 0 else (EV_SLIP if br == 0 else EV_JUMP)
-                ev_lb[ne] = xf[XF_LAM]
-                ev_la[ne] = fr_lambda(wa, d, law, r, vc, hs, nb)
-                ne += 1
-            br = nb
-            if th == 0.0:
-                w_first = wa
-                lam_first = fr_lambda(wa, d, law, r, vc, hs, br)
-            # parabola in the local coordinate z in [0, 1]: w = wa + z (wb - wa) + cq z (1 - z)
-            cq = 4.0 * (wq - 0.5 * (wa + wb))
-            dw = wb - wa
-            span = tb - th
-            z = 0.0
-            while True:
-                z_e = 2.0
-                nxt = br
-                if br == 0:
-                    tu = first_crossing(wa, wb, cq, d, z, True)
-                    td = first_crossing(wa, wb, cq, -d, z, False)
-                    if tu < td:
-                        z_e = tu
-                        nxt = 1
-                    elif td < 2.0:
-                        z_e = td
-                        nxt = -1
-                elif br == 1:
-                    z_e = first_crossing(wa, wb, cq, gm, z, False)
-                    nxt = 0
+                # w on [th, tb]: quadratic through three points (each line is at most quadratic here)
+                if const:
+                    wa = v0 + mb + mn
+                    wq = wa
+                    wb = wa
                 else:
-                    z_e = first_crossing(wa, wb, cq, -gm, z, True)
-                    nxt = 0
-                zb = min(z_e, 1.0)
-                seg = zb - z
-                if seg > 0.0 and span > 0.0:
-                    for g in range(3):
-                        x = z + seg * GAUSS3_X[g]
-                        wg = wa + x * dw + cq * x * (1.0 - x)
-                        lam_int += span * seg * GAUSS3_W[g] * fr_lambda(wg, d, law, r, vc, hs, br)
-                if z_e > 1.0:
-                    break
-                we = wa + z_e * dw + cq * z_e * (1.0 - z_e)
-                if ne >= cap:
-                    return ERR_EVENTS
-                ev_t[ne] = t0 + (th + z_e * span) * dts
-                ev_k[ne] = EV_STICK if nxt == 0 else EV_SLIP
-                # a slip branch ends at its fold, w = +-g_min: lambda = +-phi(h*) in closed form
-                # (the root there is a double one, and fr_lambda(we) would carry its
-                # sqrt(rounding) into the switch's recorded jump)
-                ev_lb[ne] = fr_lambda(we, d, law, r, vc, hs, br) if br == 0 else br * fr_phi(hs, law, r, vc)
-                ev_la[ne] = fr_lambda(we, d, law, r, vc, hs, nxt)
-                if not const:                  # the switch's jump d (lambda+ - lambda-) leaves both ways
-                    dsw = d * (ev_la[ne] - ev_lb[ne])
-                    mark_jump(buf, xi_, 0, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
-                    mark_jump(buf, xi_, 1, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
-                ne += 1
-                br = nxt
-                z = z_e
-            xf[XF_LAM] = fr_lambda(wb, d, law, r, vc, hs, br)
-            th = tb
-        xi_[XI_BRANCH] = br
+                    tm = 0.5 * (th + tb)
+                    wa = v0 + line_at(cells, 0, th, True) + line_at(cells, 1, th, True)
+                    wq = v0 + line_at(cells, 0, tm, True) + line_at(cells, 1, tm, True)
+                    wb = v0 + line_at(cells, 0, tb, False) + line_at(cells, 1, tb, False)
+                if not (math.isfinite(wa) and math.isfinite(wq) and math.isfinite(wb)):
+                    return ERR_NONFINITE
+                if d == 0.0:
+                    # bow lifted (mu = 0): the string rings freely, no contact
+                    br = BRANCH_FREE
+                    xf[XF_LAM] = 0.0
+                    if piece == 0 or th == 0.0:
+                        w_first = wa
+                        lam_first = 0.0
+                    th = tb
+                    continue
+                # contact at the start of the piece (a jump of w or a control change may move it)
+                nb = fr_resolve(wa, d, gm, br)
+                if not const and line_jumps_at(cells, th):
+                    mark_line_jumps(buf, cells, xi_, n, th, d * (fr_lambda(wa, d, law, r, vc, hs, nb if br != BRANCH_FREE
+                                                                      else br) - xf[XF_LAM]), mask)
+                if nb != br and br != BRANCH_FREE:
+                    if ne >= cap:
+                        return ERR_EVENTS
+                    ev_t[ne] = t0 + th * dts
+                    ev_k[ne] = EV_STICK if nb == 0 else (EV_SLIP if br == 0 else EV_JUMP)
+                    ev_lb[ne] = xf[XF_LAM]
+                    ev_la[ne] = fr_lambda(wa, d, law, r, vc, hs, nb)
+                    ne += 1
+                br = nb
+                if th == 0.0:
+                    w_first = wa
+                    lam_first = fr_lambda(wa, d, law, r, vc, hs, br)
+                # parabola in the local coordinate z in [0, 1]: w = wa + z (wb - wa) + cq z (1 - z)
+                cq = 4.0 * (wq - 0.5 * (wa + wb))
+                dw = wb - wa
+                span = tb - th
+                z = 0.0
+                while True:
+                    z_e = 2.0
+                    nxt = br
+                    if br == 0:
+                        tu = first_crossing(wa, wb, cq, d, z, True)
+                        td = first_crossing(wa, wb, cq, -d, z, False)
+                        if tu < td:
+                            z_e = tu
+                            nxt = 1
+                        elif td < 2.0:
+                            z_e = td
+                            nxt = -1
+                    elif br == 1:
+                        z_e = first_crossing(wa, wb, cq, gm, z, False)
+                        nxt = 0
+                    else:
+                        z_e = first_crossing(wa, wb, cq, -gm, z, True)
+                        nxt = 0
+                    zb = min(z_e, 1.0)
+                    seg = zb - z
+                    if seg > 0.0 and span > 0.0:
+                        for g in range(3):
+                            x = z + seg * GAUSS3_X[g]
+                            wg = wa + x * dw + cq * x * (1.0 - x)
+                            lam_int += span * seg * GAUSS3_W[g] * fr_lambda(wg, d, law, r, vc, hs, br)
+                    if z_e > 1.0:
+                        break
+                    we = wa + z_e * dw + cq * z_e * (1.0 - z_e)
+                    if ne >= cap:
+                        return ERR_EVENTS
+                    ev_t[ne] = t0 + (th + z_e * span) * dts
+                    ev_k[ne] = EV_STICK if nxt == 0 else EV_SLIP
+                    # a slip branch ends at its fold, w = +-g_min: lambda = +-phi(h*) in closed form
+                    # (the root there is a double one, and fr_lambda(we) would carry its
+                    # sqrt(rounding) into the switch's recorded jump)
+                    ev_lb[ne] = fr_lambda(we, d, law, r, vc, hs, br) if br == 0 else br * fr_phi(hs, law, r, vc)
+                    ev_la[ne] = fr_lambda(we, d, law, r, vc, hs, nxt)
+                    if not const:                  # the switch's jump d (lambda+ - lambda-) leaves both ways
+                        dsw = d * (ev_la[ne] - ev_lb[ne])
+                        mark_jump(buf, xi_, 0, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
+                        mark_jump(buf, xi_, 1, n, th + z_e * span, dsw, JUMP_CANCEL * abs(dsw), mask)
+                    ne += 1
+                    br = nxt
+                    z = z_e
+                xf[XF_LAM] = fr_lambda(wb, d, law, r, vc, hs, br)
+                th = tb
+            xi_[XI_BRANCH] = br
         out[0, s] = v0 - w_first + d * lam_first
         out[1, s] = lam_first
         if bridge != BRIDGE_OFF:
